@@ -1,0 +1,1 @@
+"""Runs and reports: closed-loop Table II, decay tests, speed benchmarks."""
