@@ -50,6 +50,11 @@ class GnssFix:
     quality: FixQuality
     num_sv: int
     cov_enu_m2: tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+    # The receiver's own 1-sigma accuracy estimates and its UTC time of the solution (None when the
+    # receiver did not report them or did not trust its clock); stamp_ns may then be a host arrival time.
+    h_acc_m: float | None = None
+    v_acc_m: float | None = None
+    time_utc_ns: int | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,0 +1,34 @@
+"""The `pierlio` command: a thin mapping of arguments onto the library; errors are caught once, here."""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+from rich.console import Console
+
+from pierlio.app.decode import decode_app
+from pierlio.app.run_cmds import decay, table2
+from pierlio.core.errors import PierlioError
+
+app = typer.Typer(
+    name="pierlio",
+    help="LiDAR-inertial localization and i-Boat2 navigation for small USVs under port piers.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+app.add_typer(decode_app, name="decode")
+app.command()(table2)
+app.command()(decay)
+
+err_console = Console(stderr=True)
+
+
+def main() -> None:
+    """Console-script entry: run the CLI, turning any PierlioError into one line on stderr and exit 1."""
+    try:
+        app()
+    except PierlioError as err:
+        err_console.print(f"[bold red]error:[/] {err}", highlight=False, soft_wrap=True)
+        sys.exit(1)
