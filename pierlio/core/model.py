@@ -24,8 +24,10 @@ class StrictModel(BaseModel):
 
 
 def describe_validation_error(err: ValidationError, source: str) -> str:
-    """One line naming the first offending key path and what is wrong with it."""
-    first = err.errors()[0]
+    """One line naming the offending key path and what is wrong with it (an unknown key first: a typo also
+    makes the intended key look missing, and the typo is what the user must see)."""
+    errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    first = errors[0]
     where = ".".join(str(part) for part in first["loc"]) or "<root>"
     more = f" (and {err.error_count() - 1} more)" if err.error_count() > 1 else ""
     if first["type"] == "extra_forbidden":
