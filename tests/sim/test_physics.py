@@ -100,3 +100,17 @@ def test_bad_wave_input_is_a_clear_error(height: float, period: float, match: st
 def test_unknown_spectrum_is_an_error() -> None:
     with pytest.raises(SimError, match="spectrum"):
         waves.irregular(0.3, 2.0, 0.0, seed=1, spectrum="bretschneider")
+
+
+def test_horizontal_wave_force_matches_the_froude_krylov_estimate() -> None:
+    height, period = 0.3, 2.0
+    model = make_model(CONFIG.hull, CONFIG.hydro, CONFIG.seakeeping, CONFIG.thrusters, waves.regular(height, period, 0))
+    fx = np.array([model.wave_loads(0.0, 0.0, 0.0, t)[3] for t in np.linspace(0, period, 400, endpoint=False)])
+    w = 2 * math.pi / period
+    k = w * w / waves.G
+    s = k * CONFIG.hull.length_m / 2
+    first_order = CONFIG.hull.mass_kg * height / 2 * w * w * math.exp(-k * CONFIG.hull.draft_m / 2) * math.sin(s) / s
+    drift = 0.5 * 1000 * waves.G * (height / 2) ** 2 * 2 * CONFIG.hull.hull_width_m
+    drift *= 1 - math.exp(-2 * k * CONFIG.hull.draft_m)
+    assert 0.5 * (fx.max() - fx.min()) == pytest.approx(first_order, rel=0.02)
+    assert fx.mean() == pytest.approx(drift, rel=0.02)
