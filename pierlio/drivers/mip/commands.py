@@ -124,8 +124,17 @@ def get_base_rate(descriptor_set: int) -> Command:
     return Command(THREE_DM_SET, _lookup(BASE_RATE_COMMAND, descriptor_set))
 
 
+# Generation-5 units (3DM-GX5) select a stream by its legacy number, not by its data descriptor set.
+STREAM_OF_DATA_SET = {0x80: 0x01, 0x81: 0x02, 0x82: 0x03}
+DATA_SET_OF_STREAM = {stream: data_set for data_set, stream in STREAM_OF_DATA_SET.items()}
+
+
 def control_data_stream(descriptor_set: int, enable: bool) -> Command:
-    return Command(THREE_DM_SET, CMD_CONTROL_DATA_STREAM, bytes((FUNCTION_APPLY, descriptor_set, int(enable))))
+    """Enable or disable the stream carrying ``descriptor_set`` (0x80 IMU, 0x81 GNSS, 0x82 filter)."""
+    if descriptor_set not in STREAM_OF_DATA_SET:
+        raise ProtocolError(f"no data stream carries descriptor set 0x{descriptor_set:02X}")
+    stream = STREAM_OF_DATA_SET[descriptor_set]
+    return Command(THREE_DM_SET, CMD_CONTROL_DATA_STREAM, bytes((FUNCTION_APPLY, stream, int(enable))))
 
 
 def decimations(base_rate_hz: int, rates_hz: Mapping[int, float]) -> dict[int, int]:

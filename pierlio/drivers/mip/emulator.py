@@ -147,9 +147,12 @@ class MipEmulator:
         return cmd.NackCode.OK
 
     def _control_stream(self, data: bytes) -> int:
-        if len(data) != 3 or data[0] != cmd.FUNCTION_APPLY or data[1] not in self._sets:
+        if len(data) != 3 or data[0] != cmd.FUNCTION_APPLY:
             return cmd.NackCode.INVALID_PARAMETER
-        self._sets[data[1]].enabled = bool(data[2])
+        data_set = cmd.DATA_SET_OF_STREAM.get(data[1], -1)
+        if data_set not in self._sets:
+            return cmd.NackCode.INVALID_PARAMETER
+        self._sets[data_set].enabled = bool(data[2])
         return cmd.NackCode.OK
 
     # -- streaming --
