@@ -18,7 +18,7 @@ from pierlio.drivers.mip.emulator import MipEmulator
 from pierlio.drivers.mip.fields import FilterQuaternion, decode_packet, first_of
 from pierlio.drivers.mip.imu import to_imu_sample
 from pierlio.drivers.mip.packet import MipPacket
-from pierlio.drivers.mip.serial_link import SerialLink
+from pierlio.drivers.serial_port import SerialPort
 
 
 @dataclass
@@ -32,7 +32,7 @@ def rig() -> Iterator[Rig]:
     master, slave = os.openpty()
     tty.setraw(slave)  # no line discipline: MIP is binary
     emulator = MipEmulator(master).start()
-    link = SerialLink(os.ttyname(slave))
+    link = SerialPort(os.ttyname(slave), 115_200)
     try:
         yield Rig(emulator, MipDevice(link, reply_timeout_s=0.2, retries=2))
     finally:
@@ -128,5 +128,5 @@ def test_rate_that_does_not_divide_the_base_rate_is_refused(rig: Rig) -> None:
 
 
 def test_serial_port_that_does_not_exist() -> None:
-    with pytest.raises(DriverError, match="cannot open serial port /dev/nonexistent-mip"):
-        SerialLink("/dev/nonexistent-mip")
+    with pytest.raises(DriverError, match="/dev/nonexistent-mip: cannot open serial port"):
+        SerialPort("/dev/nonexistent-mip", 115_200)

@@ -16,6 +16,7 @@ from contextlib import contextmanager
 import pytest
 
 from pierlio.core.errors import DriverError, TransportError
+from pierlio.drivers.serial_port import SerialPort
 from pierlio.drivers.thrusters.emulator import EmulatorThread
 from pierlio.drivers.thrusters.firmware import FirmwareConfig
 from pierlio.drivers.thrusters.link import LinkConfig, ThrusterLink
@@ -29,7 +30,6 @@ from pierlio.drivers.thrusters.protocol import (
     Telemetry,
     encode,
 )
-from pierlio.drivers.thrusters.serial_link import SerialTransport
 from pierlio.drivers.types import ThrustCommand
 
 MS = 1_000_000
@@ -51,7 +51,7 @@ def pty_pair() -> Iterator[tuple[int, str]]:
 @contextmanager
 def rig(fw: FirmwareConfig = FAST, cfg: LinkConfig | None = None) -> Iterator[tuple[ThrusterLink, EmulatorThread]]:
     with pty_pair() as (master, path), EmulatorThread(master, fw) as emu:
-        link = ThrusterLink(SerialTransport(path), config=cfg)
+        link = ThrusterLink(SerialPort(path, 115_200), config=cfg)
         with link:
             yield link, emu
 
@@ -60,7 +60,7 @@ class RawPort:
     """Hand-made frames in, telemetry out: a PC that does not follow the rules."""
 
     def __init__(self, path: str) -> None:
-        self.port = SerialTransport(path)
+        self.port = SerialPort(path, 115_200)
         self.decoder = MessageDecoder()
 
     def send(self, *msgs: Message) -> None:
@@ -69,7 +69,7 @@ class RawPort:
     def wait(self, pred: Callable[[Telemetry], bool], timeout_s: float = 1.0) -> Telemetry:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            for m in self.decoder.feed(self.port.read()):
+            for m in self.decoder.feed(self.port.read(0.01)):
                 if isinstance(m, Telemetry) and pred(m):
                     return m
         raise AssertionError("no matching telemetry")
@@ -250,17 +250,17 @@ def test_pc_decoder_resyncs_after_junk_from_the_board() -> None:
 
 def test_second_session_continues_the_sequence() -> None:
     with pty_pair() as (master, path), EmulatorThread(master, FAST) as emu:
-        with ThrusterLink(SerialTransport(path)) as first:
+        with ThrusterLink(SerialPort(path, 115_200)) as first:
             first.arm()
             first.disarm()
-        with ThrusterLink(SerialTransport(path)) as second:
+        with ThrusterLink(SerialPort(path, 115_200)) as second:
             second.arm()  # would be ignored as stale had the new session restarted at 0
             assert emu.firmware.stale_count == 0
 
 
 def test_silent_board_is_a_clear_error() -> None:
     with pty_pair() as (_master, path):
-        link = ThrusterLink(SerialTransport(path), config=LinkConfig(reply_timeout_ns=100 * MS))
+        link = ThrusterLink(SerialPort(path, 115_200), config=LinkConfig(reply_timeout_ns=100 * MS))
         with pytest.raises(DriverError, match="first telemetry"):
             link.open()
         link.close()
@@ -268,4 +268,4 @@ def test_silent_board_is_a_clear_error() -> None:
 
 def test_missing_port_is_a_transport_error() -> None:
     with pytest.raises(TransportError, match="cannot open serial port"):
-        SerialTransport("/dev/does-not-exist-pierlio")
+        SerialPort("/dev/does-not-exist-pierlio", 115_200)

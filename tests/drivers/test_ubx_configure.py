@@ -13,13 +13,13 @@ import pytest
 
 from pierlio.core.errors import ConfigError, DriverError, ProtocolError, TransportError
 from pierlio.core.model import validate_mapping
+from pierlio.drivers.serial_port import SerialPort
 from pierlio.drivers.types import FixQuality
 from pierlio.drivers.ubx.config import UbxReceiverConfig, configure_steps
 from pierlio.drivers.ubx.configure import configure
 from pierlio.drivers.ubx.decode import UbxFix
 from pierlio.drivers.ubx.emulator import ReceiverEmulator
 from pierlio.drivers.ubx.fixes import UbxFixReader
-from pierlio.drivers.ubx.serial_link import SerialLink
 
 FAST = 0.3  # ACK timeout in tests; the emulator answers within milliseconds, this leaves room for load
 
@@ -39,7 +39,7 @@ def pty_pair() -> Iterator[tuple[int, str]]:
 def test_configure_then_stream_fixes(pty_pair: tuple[int, str]) -> None:
     master, path = pty_pair
     config = UbxReceiverConfig(meas_rate_hz=5.0, dyn_model="sea", port="UART1")
-    with ReceiverEmulator(master, speedup=10.0) as emu, SerialLink(path) as link:
+    with ReceiverEmulator(master, speedup=10.0) as emu, SerialPort(path, 38_400) as link:
         report = configure(link, configure_steps(config), timeout_s=FAST, retries=2)
         reader = UbxFixReader()
         fixes: list[UbxFix] = []
@@ -62,7 +62,7 @@ def test_nak_stops_at_the_refused_step(pty_pair: tuple[int, str]) -> None:
     master, path = pty_pair
     with (
         ReceiverEmulator(master, nak_keys={"CFG_NAVSPG_DYNMODEL"}) as emu,
-        SerialLink(path) as link,
+        SerialPort(path, 38_400) as link,
         pytest.raises(ProtocolError, match=r"dynamic model 'sea'.*ACK-NAK"),
     ):
         configure(link, configure_steps(UbxReceiverConfig()), timeout_s=FAST, retries=3)
@@ -73,7 +73,7 @@ def test_nak_stops_at_the_refused_step(pty_pair: tuple[int, str]) -> None:
 def test_dropped_replies_are_retried(pty_pair: tuple[int, str]) -> None:
     master, path = pty_pair
     steps = configure_steps(UbxReceiverConfig(messages={"NAV-PVT": 1}))
-    with ReceiverEmulator(master, drop_replies=2) as emu, SerialLink(path) as link:
+    with ReceiverEmulator(master, drop_replies=2) as emu, SerialPort(path, 38_400) as link:
         report = configure(link, steps, timeout_s=FAST, retries=2)
     assert [s.attempts for s in report.steps] == [3, 1, 1]
     assert report.resends == 2
@@ -82,7 +82,7 @@ def test_dropped_replies_are_retried(pty_pair: tuple[int, str]) -> None:
 
 def test_silent_receiver_gives_up_after_bounded_retries(pty_pair: tuple[int, str]) -> None:
     master, path = pty_pair
-    with ReceiverEmulator(master, drop_replies=100) as emu, SerialLink(path) as link:
+    with ReceiverEmulator(master, drop_replies=100) as emu, SerialPort(path, 38_400) as link:
         started = time.monotonic()
         with pytest.raises(DriverError, match=r"no ACK for measurement rate .* after 2 attempts"):
             configure(link, configure_steps(UbxReceiverConfig()), timeout_s=FAST, retries=1)
@@ -93,7 +93,7 @@ def test_silent_receiver_gives_up_after_bounded_retries(pty_pair: tuple[int, str
 
 def test_missing_port_is_a_transport_error(tmp_path: Path) -> None:
     with pytest.raises(TransportError, match="cannot open serial port"):
-        SerialLink(str(tmp_path / "no-such-tty"))
+        SerialPort(str(tmp_path / "no-such-tty"), 38_400)
 
 
 def test_config_model_refuses_typos_and_unknown_messages() -> None:

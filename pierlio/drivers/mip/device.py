@@ -19,9 +19,7 @@ from pierlio.drivers.mip import commands as cmd
 from pierlio.drivers.mip.fields import FILTER_SET, FIRST_DATA_SET, SENSOR_SET
 from pierlio.drivers.mip.packet import MipPacket
 from pierlio.drivers.mip.parser import MipParser, ParserStats
-from pierlio.drivers.mip.serial_link import Transport
-
-_READ_CHUNK = 4096
+from pierlio.drivers.serial_port import ByteLink
 
 
 class MipStreamConfig(StrictModel):
@@ -45,7 +43,7 @@ class StreamSetup:
 class MipDevice:
     """A MIP device on a transport; owns a parser so no byte is read twice or lost between calls."""
 
-    def __init__(self, transport: Transport, reply_timeout_s: float = 0.5, retries: int = 2) -> None:
+    def __init__(self, transport: ByteLink, reply_timeout_s: float = 0.5, retries: int = 2) -> None:
         self._transport = transport
         self._timeout_s = reply_timeout_s
         self._retries = retries
@@ -79,7 +77,7 @@ class MipDevice:
         reply: cmd.Reply | None = None
         while reply is None and (remaining := deadline - time.monotonic()) > 0:
             # Look at every packet of the chunk: data that came in behind the reply must not be lost.
-            for packet in self._parser.feed(self._transport.read(_READ_CHUNK, remaining)):
+            for packet in self._parser.feed(self._transport.read(remaining)):
                 answer = cmd.reply_to(command, packet) if reply is None else None
                 if answer is not None:
                     reply = answer
@@ -137,7 +135,7 @@ class MipDevice:
         if not self._backlog:
             deadline = time.monotonic() + timeout_s
             while not self._backlog and (remaining := deadline - time.monotonic()) > 0:
-                for packet in self._parser.feed(self._transport.read(_READ_CHUNK, remaining)):
+                for packet in self._parser.feed(self._transport.read(remaining)):
                     if packet.descriptor_set >= FIRST_DATA_SET:
                         self._backlog.append(packet)
         out = list(self._backlog)
@@ -145,7 +143,7 @@ class MipDevice:
         return out
 
 
-def open_configured(transport: Transport, config: MipStreamConfig) -> tuple[MipDevice, StreamSetup]:
+def open_configured(transport: ByteLink, config: MipStreamConfig) -> tuple[MipDevice, StreamSetup]:
     """A device on ``transport`` configured per ``config``."""
     device = MipDevice(transport, config.reply_timeout_s, config.retries)
     return device, device.configure(config)

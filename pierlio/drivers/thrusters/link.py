@@ -17,6 +17,7 @@ from pydantic import Field
 
 from pierlio.core.errors import DriverError, TransportError
 from pierlio.core.model import StrictModel
+from pierlio.drivers.serial_port import ByteLink
 from pierlio.drivers.t200 import T200Model
 from pierlio.drivers.thrusters.protocol import (
     Command,
@@ -30,9 +31,11 @@ from pierlio.drivers.thrusters.protocol import (
     encode,
     seq_newer,
 )
-from pierlio.drivers.thrusters.serial_link import ByteTransport
 from pierlio.drivers.thrusters.shaping import PwmShaper, Shaped, ShapingConfig, ThrustCurve
 from pierlio.drivers.types import ThrustCommand
+
+# How long the receive thread waits for telemetry before it checks for a due heartbeat or a stop.
+POLL_S = 0.01
 
 # The states that mean a request worked (a DISARM while e-stopped has nothing left to do).
 _EXPECT = {
@@ -71,7 +74,7 @@ class ThrusterLink:
 
     def __init__(
         self,
-        transport: ByteTransport,
+        transport: ByteLink,
         curve: ThrustCurve | None = None,
         config: LinkConfig | None = None,
         clock_ns: Callable[[], int] = time.monotonic_ns,
@@ -216,7 +219,7 @@ class ThrusterLink:
     def _run(self) -> None:
         try:
             while not self._stop.is_set():
-                for msg in self.decoder.feed(self._transport.read()):
+                for msg in self.decoder.feed(self._transport.read(POLL_S)):
                     if isinstance(msg, Telemetry):
                         self._on_telemetry(msg)
                 self._heartbeat()

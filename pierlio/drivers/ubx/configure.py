@@ -10,22 +10,14 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
 
 from pierlio.core.errors import DriverError, ProtocolError
+from pierlio.drivers.serial_port import ByteLink
 from pierlio.drivers.ubx.config import ConfigStep
 from pierlio.drivers.ubx.stream import UbxStreamReader
 
 _CFG_CLASS = 0x06
 _VALSET_ID = 0x8A
-
-
-class ByteLink(Protocol):
-    """The transport the sequence needs: write bytes, read what arrives within a timeout."""
-
-    def write(self, data: bytes) -> None: ...
-
-    def read(self, timeout_s: float) -> bytes: ...
 
 
 @dataclass(frozen=True, slots=True)
