@@ -73,12 +73,12 @@ def run_case(
         Switches(sway_suppression=case.sway_suppression, path_following=case.path_following),
     )
     saturated: list[bool] = []
-    base = controller_policy(controller, StartFrame.at_pose([0.0, 0.0, 0.0]), gains.control_rate_hz)
-
-    def policy(stamp_ns: int, st: list[float], rates: tuple[float, float, float]) -> np.ndarray | None:
-        out = base(stamp_ns, st, rates)
-        saturated.append(bool(controller.last_scale < 1.0))
-        return out
+    policy = controller_policy(
+        controller,
+        StartFrame.at_pose([0.0, 0.0, 0.0]),
+        gains.control_rate_hz,
+        observe=lambda out: saturated.append(out.scale < 1.0),
+    )
 
     settings = RunSettings(
         duration_s=timeout_s, control_rate_hz=gains.control_rate_hz, voltage_v=config.thrusters.voltage_v

@@ -67,7 +67,6 @@ class Controller:
         self.heading_mode = mission.heading
         self.switches = switches
         self.state = MissionState()
-        self.last_scale = 1.0
 
     @property
     def done(self) -> bool:
@@ -102,7 +101,6 @@ class Controller:
         f_R_cmd = np.array([f_xy[0], f_xy[1], m_z])
         f_R = suppress_sway(f_R_cmd, body_rates, self.gains) if self.switches.sway_suppression else f_R_cmd
         alloc = self.allocator.allocate(f_R)
-        self.last_scale = alloc.scale
         return ControlOutput(d, case, f_R_cmd, f_R, alloc.forces_n, alloc.scale, self.state.segment, self.done)
 
     def _advance(self, stamp_ns: int, p_R: FloatArray) -> None:

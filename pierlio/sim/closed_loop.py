@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from pierlio.core.errors import SimError
 from pierlio.drivers.t200 import T200Model
-from pierlio.nav.controller import Controller
+from pierlio.nav.controller import Controller, ControlOutput
 from pierlio.nav.geometry import FloatArray
 from pierlio.nav.start_frame import StartFrame
 from pierlio.sim import dynamics as dyn
@@ -117,8 +117,16 @@ def _log_row(row: FloatArray, st: list[float], rates: tuple[float, float, float]
     row[11:15] = st[dyn.F0 : dyn.F0 + 4]
 
 
-def controller_policy(controller: Controller, start: StartFrame, control_rate_hz: float) -> Policy:
-    """Drive a mission controller from the true state; the run ends 2 s after the mission is done."""
+def controller_policy(
+    controller: Controller,
+    start: StartFrame,
+    control_rate_hz: float,
+    observe: Callable[[ControlOutput], None] | None = None,
+) -> Policy:
+    """Drive a mission controller from the true state; the run ends 2 s after the mission is done.
+
+    ``observe``, when given, sees every step's full output (for metrics such as saturation).
+    """
     dt = 1.0 / control_rate_hz
     done_at: list[int] = []
 
@@ -127,6 +135,8 @@ def controller_policy(controller: Controller, start: StartFrame, control_rate_hz
         c, s = math.cos(st[dyn.PSI]), math.sin(st[dyn.PSI])
         vel_S = start.velocity_to_start([c * st[dyn.U] - s * st[dyn.V], s * st[dyn.U] + c * st[dyn.V]])
         out = controller.step(stamp_ns, pose_S, vel_S, rates, dt)
+        if observe is not None:
+            observe(out)
         if out.done:
             if not done_at:
                 done_at.append(stamp_ns)
