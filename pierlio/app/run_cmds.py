@@ -12,12 +12,12 @@ from rich.console import Console
 from rich.progress import track
 from rich.table import Table
 
-from pierlio.app.config import load_boat_config
 from pierlio.benchmarks.decay import run_decay
 from pierlio.benchmarks.plots import plot_case, plot_decay
 from pierlio.benchmarks.table2 import CaseResult, run_case
 from pierlio.core.errors import ConfigError
 from pierlio.drivers.t200 import T200Model
+from pierlio.sim.boat_config import load_boat_config
 from pierlio.sim.table2 import select_cases
 
 console = Console(width=132) if Console().width < 132 else Console()

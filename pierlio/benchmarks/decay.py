@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pierlio.app.config import BoatConfig
 from pierlio.core.errors import SimError
 from pierlio.drivers.t200 import T200Model
 from pierlio.nav.geometry import FloatArray
@@ -14,6 +13,7 @@ from pierlio.nav.sway import suppress_sway
 from pierlio.sim import dynamics as dyn
 from pierlio.sim import waves
 from pierlio.sim.boat import make_allocator, make_model
+from pierlio.sim.boat_config import BoatConfig
 from pierlio.sim.closed_loop import Policy, RunSettings, Trajectory, simulate
 
 AXES = {"roll": (dyn.PHID, 0), "pitch": (dyn.THETAD, 1)}

@@ -11,11 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pierlio.app.config import BoatConfig, load_boat_config
 from pierlio.benchmarks.table2 import wave_field
 from pierlio.drivers.t200 import T200Model
 from pierlio.sim import dynamics as dyn
 from pierlio.sim.boat import make_model
+from pierlio.sim.boat_config import BoatConfig, load_boat_config
 from pierlio.sim.closed_loop import RunSettings, simulate
 from pierlio.sim.table2 import CASES
 

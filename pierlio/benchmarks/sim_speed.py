@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import time
 
-from pierlio.app.config import load_boat_config
 from pierlio.benchmarks.table2 import run_case, wave_field
 from pierlio.drivers.t200 import T200Model
 from pierlio.sim import dynamics as dyn
 from pierlio.sim.boat import make_model
+from pierlio.sim.boat_config import load_boat_config
 from pierlio.sim.closed_loop import RunSettings, simulate
 from pierlio.sim.table2 import CASES
 

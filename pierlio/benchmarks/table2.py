@@ -7,7 +7,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from pierlio.app.config import BoatConfig
 from pierlio.benchmarks.metrics import corner_miss, distance_to_polyline, rms
 from pierlio.drivers.t200 import T200Model
 from pierlio.nav.controller import Controller, Switches
@@ -16,6 +15,7 @@ from pierlio.nav.start_frame import StartFrame
 from pierlio.sim import dynamics as dyn
 from pierlio.sim import waves
 from pierlio.sim.boat import make_allocator, make_model
+from pierlio.sim.boat_config import BoatConfig
 from pierlio.sim.closed_loop import RunSettings, Trajectory, controller_policy, simulate
 from pierlio.sim.table2 import Table2Case
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from pierlio.app.config import default_config_path
+from pierlio.sim.boat_config import default_config_path
 
 KEYS = {
     "case",

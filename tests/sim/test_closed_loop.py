@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from pierlio.app.config import load_boat_config
 from pierlio.benchmarks.decay import run_decay
 from pierlio.benchmarks.table2 import CaseResult, run_case
 from pierlio.drivers.t200 import T200Model
 from pierlio.nav.mission import square
+from pierlio.sim.boat_config import load_boat_config
 from pierlio.sim.table2 import CASES
 
 CONFIG = load_boat_config()

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from scipy.signal import find_peaks
 
-from pierlio.app.config import load_boat_config
 from pierlio.core.errors import SimError
 from pierlio.drivers.t200 import T200Model
 from pierlio.sim import dynamics as dyn
 from pierlio.sim import waves
 from pierlio.sim.boat import make_model
+from pierlio.sim.boat_config import load_boat_config
 from pierlio.sim.closed_loop import RunSettings, simulate
 
 CONFIG = load_boat_config()
