@@ -78,6 +78,25 @@ class PointCloud:
 
 
 @dataclass(frozen=True, slots=True)
+class OdometrySample:
+    """A pose and twist, as ``nav_msgs/Odometry`` carries them (ground truth, or an estimator's output).
+
+    The pose is the child frame (the boat's base) in ``frame_id``; the twist is expressed in the child frame,
+    as ROS defines it. The covariances are optional (6x6 row-major, ROS order x y z rx ry rz).
+    """
+
+    stamp_ns: int
+    position_m: tuple[float, float, float]
+    quat_wxyz: tuple[float, float, float, float]
+    linear_velocity_body_m_s: tuple[float, float, float]
+    angular_velocity_body_rad_s: tuple[float, float, float]
+    frame_id: str = "world"
+    child_frame_id: str = "base_link"
+    pose_covariance: tuple[float, ...] | None = None
+    twist_covariance: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True, slots=True)
 class ThrustCommand:
     """Per-thruster forces in newtons, in the paper's numbering T1..T4 (left-front, left-rear,
     right-rear, right-front), positive along each thruster's +45 degree push direction."""

@@ -1,0 +1,42 @@
+"""The one rosbags type store every recording is read and written with: ROS 2 plus velodyne_msgs.
+
+Bags that embed their own definitions (rosbag2 v4+, MCAP, ROS1) are deserialized with those; this store is
+what the writer serializes with and what a bag without definitions falls back to.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+
+# Jazzy is the newest LTS store rosbags 0.11 ships; its standard messages match Humble's field for field.
+ROS2_STORE = Stores.ROS2_JAZZY
+
+IMU = "sensor_msgs/msg/Imu"
+NAVSATFIX = "sensor_msgs/msg/NavSatFix"
+ODOMETRY = "nav_msgs/msg/Odometry"
+POINTCLOUD2 = "sensor_msgs/msg/PointCloud2"
+VELODYNE_SCAN = "velodyne_msgs/msg/VelodyneScan"
+VELODYNE_PACKET = "velodyne_msgs/msg/VelodynePacket"
+UINT8_ARRAY = "std_msgs/msg/UInt8MultiArray"
+STRING = "std_msgs/msg/String"
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+
+# As ros-drivers/velodyne defines them (velodyne_msgs/msg/*.msg).
+_PACKET_DEF = "builtin_interfaces/Time stamp\nuint8[1206] data\n"
+_SCAN_DEF = "std_msgs/Header header\nvelodyne_msgs/VelodynePacket[] packets\n"
+
+
+@lru_cache(maxsize=1)
+def ros2_typestore() -> Typestore:
+    """ROS 2 Jazzy's standard types plus ``velodyne_msgs/msg/VelodynePacket`` and ``VelodyneScan``.
+
+    Built once per process (code generation takes a noticeable fraction of a second); treat it as read-only.
+    """
+    store = get_typestore(ROS2_STORE)
+    types = get_types_from_msg(_PACKET_DEF, VELODYNE_PACKET)
+    types.update(get_types_from_msg(_SCAN_DEF, VELODYNE_SCAN))
+    store.register(types)
+    return store
