@@ -11,6 +11,8 @@ OUT ?= results/demo
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 10), "pierlio needs Python >= 3.10"'
 	@$(PYTHON) -m venv $(VENV) 2>/dev/null || { scripts/apt-install python3-venv && $(PYTHON) -m venv $(VENV); }
+	@# open3d's wheel links libusb (for its RealSense support) but does not ship it.
+	scripts/apt-install libusb-1.0-0
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[dev]'
 	@touch $@

@@ -8,7 +8,9 @@ import typer
 from rich.console import Console
 
 from pierlio.app.decode import decode_app
+from pierlio.app.inspect_cmd import inspect
 from pierlio.app.run_cmds import decay, table2
+from pierlio.app.simulate_cmd import simulate
 from pierlio.core.errors import PierlioError
 
 app = typer.Typer(
@@ -21,6 +23,8 @@ app = typer.Typer(
 app.add_typer(decode_app, name="decode")
 app.command()(table2)
 app.command()(decay)
+app.command()(simulate)
+app.command()(inspect)
 
 err_console = Console(stderr=True)
 

@@ -36,6 +36,9 @@ class Trajectory:
     body_rates_rad_s: FloatArray  # (n, 3): roll, pitch, yaw rate in the body frame
     thrust_n: FloatArray  # (n, 4): actual thruster forces
     segment: npt.NDArray[np.int64]  # (n,) active mission segment (-1 without a mission)
+    # Every physics step's full state (n_phys, 16) from t = 0, when the run was asked to keep them.
+    states: FloatArray | None = None
+    physics_rate_hz: float = 0.0
 
     @property
     def duration_s(self) -> float:
@@ -48,6 +51,7 @@ class RunSettings:
     physics_rate_hz: float = 200.0
     control_rate_hz: float = 50.0
     voltage_v: float = 16.0
+    keep_states: bool = False  # keep every physics step (sensor simulation samples them)
 
     def __post_init__(self) -> None:
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
@@ -77,6 +81,7 @@ def simulate(
     state, cmd = list(state0), [0.0, 0.0, 0.0, 0.0]
     t = 0.0
     n = 0
+    states: list[list[float]] = [state] if settings.keep_states else []
     for i in range(n_ctrl + 1):
         rates = dyn.body_rates(state)
         _log_row(log[i], state, rates)
@@ -93,6 +98,8 @@ def simulate(
         for _ in range(sub):
             state = model.step(t, state, cmd, h)
             t += h
+            if settings.keep_states:
+                states.append(state)
         if not all(math.isfinite(v) for v in state):
             raise SimError(f"the simulation diverged at t = {t:.2f} s (check the boat's parameters)")
     log = log[:n]
@@ -104,6 +111,8 @@ def simulate(
         body_rates_rad_s=log[:, 8:11],
         thrust_n=log[:, 11:15],
         segment=seg[:n],
+        states=np.array(states[: (n - 1) * sub + 1]) if settings.keep_states else None,
+        physics_rate_hz=settings.physics_rate_hz,
     )
 
 

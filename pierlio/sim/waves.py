@@ -41,6 +41,15 @@ class WaveField:
         phase = self._phase(x, y, t)
         return float(np.sum(self.amplitude_m * np.cos(phase)))
 
+    def elevation_at(self, x: FloatArray, y: FloatArray, t: FloatArray) -> FloatArray:
+        """The surface at many points and instants at once (arrays of one shape); chunked over components."""
+        x, y, t = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float), np.asarray(t, float))
+        out = np.zeros(x.shape)
+        kx, ky = self.k * np.cos(self.heading_rad), self.k * np.sin(self.heading_rad)
+        for i in range(self.amplitude_m.size):  # components are few (1 regular, ~100 irregular): loop them
+            out += self.amplitude_m[i] * np.cos(kx[i] * x + ky[i] * y - self.omega_rad_s[i] * t + self.phase_rad[i])
+        return out
+
     def _phase(self, x: float, y: float, t: float) -> FloatArray:
         return np.asarray(
             self.k * (x * np.cos(self.heading_rad) + y * np.sin(self.heading_rad))
