@@ -31,6 +31,7 @@ test: lint
 
 bench: $(STAMP)
 	$(BIN)/python -m pierlio.benchmarks.sim_speed
+	$(BIN)/python -m pierlio.benchmarks.sensor_speed
 
 clean:
 	rm -rf $(VENV) .mypy_cache .pytest_cache .ruff_cache

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from pierlio.core.errors import RecordingError
+from pierlio.core.geodesy import Datum, geodetic_to_enu
 from pierlio.drivers.types import FixQuality, GnssFix
 from pierlio.recordings import convert
 from pierlio.recordings.recording import Recording
@@ -32,7 +33,6 @@ TIMELINE_CHARS = {"rtk_fixed": "F", "rtk_float": "f", "single_dgnss": "s", "no_f
 NO_MESSAGES_CHAR = "."
 CORRUPT_SIGMAS = 3.0
 CORRUPT_MIN_M = 0.5
-_WGS84_A, _WGS84_E2 = 6_378_137.0, 6.694_379_990_14e-3
 
 
 @dataclass(frozen=True, slots=True)
@@ -202,14 +202,10 @@ def classify_fix(fix: GnssFix, truth: GnssFix | None) -> str:
 
 
 def horizontal_distance_m(a: GnssFix, b: GnssFix) -> float:
-    """Horizontal distance on the WGS-84 ellipsoid's local radii (exact enough below kilometres)."""
-    lat = math.radians((a.lat_deg + b.lat_deg) / 2.0)
-    w = math.sqrt(1.0 - _WGS84_E2 * math.sin(lat) ** 2)
-    meridian = _WGS84_A * (1.0 - _WGS84_E2) / w**3
-    prime = _WGS84_A / w
-    north = math.radians(a.lat_deg - b.lat_deg) * meridian
-    east = math.radians(a.lon_deg - b.lon_deg) * prime * math.cos(lat)
-    return math.hypot(north, east)
+    """Horizontal distance of ``a`` from ``b`` in the east-north plane at ``b``."""
+    datum = Datum(b.lat_deg, b.lon_deg, b.height_m)
+    east, north, _ = geodetic_to_enu(np.array([a.lat_deg, a.lon_deg, a.height_m]), datum)
+    return math.hypot(float(east), float(north))
 
 
 def _shares(labels: Iterable[str]) -> dict[str, float]:

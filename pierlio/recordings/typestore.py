@@ -8,8 +8,10 @@ from __future__ import annotations
 
 from functools import lru_cache
 
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
+
+from pierlio.drivers.vlp16.bag import register_velodyne_types
 
 # Jazzy is the newest LTS store rosbags 0.11 ships; its standard messages match Humble's field for field.
 ROS2_STORE = Stores.ROS2_JAZZY
@@ -24,10 +26,6 @@ UINT8_ARRAY = "std_msgs/msg/UInt8MultiArray"
 STRING = "std_msgs/msg/String"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 
-# As ros-drivers/velodyne defines them (velodyne_msgs/msg/*.msg).
-_PACKET_DEF = "builtin_interfaces/Time stamp\nuint8[1206] data\n"
-_SCAN_DEF = "std_msgs/Header header\nvelodyne_msgs/VelodynePacket[] packets\n"
-
 
 @lru_cache(maxsize=1)
 def ros2_typestore() -> Typestore:
@@ -35,8 +33,5 @@ def ros2_typestore() -> Typestore:
 
     Built once per process (code generation takes a noticeable fraction of a second); treat it as read-only.
     """
-    store = get_typestore(ROS2_STORE)
-    types = get_types_from_msg(_PACKET_DEF, VELODYNE_PACKET)
-    types.update(get_types_from_msg(_SCAN_DEF, VELODYNE_SCAN))
-    store.register(types)
+    store: Typestore = register_velodyne_types(get_typestore(ROS2_STORE))
     return store

@@ -7,11 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from scipy.spatial import cKDTree
 
 from pierlio.drivers.t200 import T200Model
-from pierlio.drivers.vlp16 import ScanAssembler, decode_packets, default_calibration
+from pierlio.drivers.vlp16 import ScanAssembler, decode_packets
 from pierlio.drivers.vlp16.packet import NS_PER_HOUR, PACKET_DTYPE, ReturnMode
 from pierlio.sim.boat_config import load_boat_config
 from pierlio.sim.scenario import WaveSpec, builtin_scenario
@@ -20,6 +19,7 @@ from pierlio.sim.sensors.deskew_check import share_on_surface, sweep_in_world
 from pierlio.sim.sensors.lidar import PacketBatch, Vlp16Sim, Vlp16Spec
 from pierlio.sim.world import World
 from pierlio.sim.worlds import build_world
+from tests.support.vlp16_reference import decode_with_velodyne_decoder
 
 vd = pytest.importorskip("velodyne_decoder", reason="velodyne-decoder (a dev dependency) is not installed")
 SECOND_NS = 1_000_000_000
@@ -103,30 +103,12 @@ def test_dual_mode_holds_last_and_strongest_and_splits_on_edges() -> None:
     assert np.all(last[split] > strongest[split])
 
 
-def _nominal_calibration_yaml(path: Path) -> Path:
-    """Our nominal table (no offsets, as ros-drivers' VLP16db.yaml) for velodyne-decoder, whose built-in VLP-16
-    table carries the manual's per-laser vertical offsets instead."""
-    cal = default_calibration()
-    lasers = [
-        {"laser_id": i, "vert_correction": float(cal.elevation_rad[i]), "rot_correction": 0.0,
-         "dist_correction": 0.0, "vert_offset_correction": 0.0, "horiz_offset_correction": 0.0}
-        for i in range(16)
-    ]  # fmt: skip
-    path.write_text(yaml.safe_dump({"lasers": lasers, "num_lasers": 16, "distance_resolution": 0.002}))
-    return path
-
-
 def test_velodyne_decoder_reads_the_simulated_packets_as_we_do(tmp_path: Path) -> None:
     batch, _, _ = _packets("dual", 0.3, seconds=0.3)
-    calibration = vd.Calibration.read(str(_nominal_calibration_yaml(tmp_path / "vlp16.yaml")))
     ours = decode_packets(batch.raw, batch.stamp_ns)
-    packets = vd.PacketVector()
-    for stamp, raw in zip(batch.stamp_ns, batch.raw, strict=True):
-        packets.append(vd.VelodynePacket(stamp / 1e9, raw.tobytes()))
-    config = vd.Config(model=vd.Model.VLP16, calibration=calibration, min_range=0.0)
-    stamp, theirs = vd.ScanDecoder(config).decode(packets)
+    device_s, theirs = decode_with_velodyne_decoder(vd, (r.tobytes() for r in batch.raw), batch.stamp_ns, tmp_path)
     assert len(theirs) == len(ours) > 10_000
-    their_time = float(stamp.device) + theirs[:, 4].astype(np.float64) - ours.time_ns.min() / 1e9
+    their_time = device_s + theirs[:, 4].astype(np.float64) - ours.time_ns.min() / 1e9
     our_time = (ours.time_ns - ours.time_ns.min()) / 1e9
     _, match = cKDTree(np.column_stack([theirs[:, :3], their_time * 1e3])).query(
         np.column_stack([ours.xyz_m, our_time * 1e3])

@@ -10,17 +10,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from scipy.spatial import cKDTree
 
 from pierlio.drivers.t200 import T200Model
 from pierlio.drivers.types import FixQuality, GnssFix, ImuSample, OdometrySample, PointCloud
-from pierlio.drivers.vlp16 import default_calibration
 from pierlio.recordings.inspect import inspect_recording
 from pierlio.recordings.source import open_recording
 from pierlio.sim.boat_config import load_boat_config
 from pierlio.sim.record import record
 from pierlio.sim.scenario import Scenario, WaveSpec, builtin_scenario
+from tests.support.vlp16_reference import decode_with_velodyne_decoder
 
 vd = pytest.importorskip("velodyne_decoder", reason="velodyne-decoder (a dev dependency) is not installed")
 
@@ -93,7 +92,8 @@ def test_points_are_the_packets_decoded_by_an_independent_decoder(bag: Path, tmp
         np.testing.assert_allclose(twin.time_ns - cloud.stamp_ns, cloud.time_ns - cloud.stamp_ns, atol=100)  # float32 s
     # velodyne-decoder, on the same packets, gives the same points within 1 mm.
     raw, stamps = _packets_between(bag, points[5].stamp_ns, points[6].stamp_ns)
-    theirs = _velodyne_decoder(raw, stamps, tmp_path)
+    _, decoded = decode_with_velodyne_decoder(vd, raw, stamps, tmp_path)
+    theirs = decoded[:, :3].astype(np.float64)
     cloud = points[5]
     assert isinstance(cloud, PointCloud)
     distance, _ = cKDTree(theirs).query(cloud.xyz_m)
@@ -109,23 +109,6 @@ def _packets_between(bag: Path, t0_ns: int, t1_ns: int) -> tuple[list[bytes], li
             raw.append(dg.payload)
             stamps.append(dg.stamp_ns)
     return raw, stamps
-
-
-def _velodyne_decoder(raw: list[bytes], stamps: list[int], tmp_path: Path) -> np.ndarray:
-    cal = default_calibration()
-    lasers = [
-        {"laser_id": i, "vert_correction": float(cal.elevation_rad[i]), "rot_correction": 0.0,
-         "dist_correction": 0.0, "vert_offset_correction": 0.0, "horiz_offset_correction": 0.0}
-        for i in range(16)
-    ]  # fmt: skip
-    path = tmp_path / "vlp16.yaml"
-    path.write_text(yaml.safe_dump({"lasers": lasers, "num_lasers": 16, "distance_resolution": 0.002}))
-    config = vd.Config(model=vd.Model.VLP16, calibration=vd.Calibration.read(str(path)), min_range=0.0)
-    packets = vd.PacketVector()
-    for stamp, payload in zip(stamps, raw, strict=True):
-        packets.append(vd.VelodynePacket(stamp / 1e9, payload))
-    _, points = vd.ScanDecoder(config).decode(packets)
-    return np.asarray(points[:, :3], dtype=np.float64)
 
 
 def test_round_trip_through_the_source_in_time_order(bag: Path) -> None:

@@ -22,13 +22,17 @@ _PACKET_DEF = "builtin_interfaces/Time stamp\nuint8[1206] data\n"
 _SCAN_DEF = "std_msgs/Header header\nvelodyne_msgs/VelodynePacket[] packets\n"
 
 
-def velodyne_typestore() -> Any:
-    """The ROS 2 Humble type store plus the two velodyne_msgs types."""
-    store = get_typestore(Stores.ROS2_HUMBLE)
+def register_velodyne_types(store: Any) -> Any:
+    """Add ``velodyne_msgs/msg/VelodynePacket`` and ``VelodyneScan`` (as ros-drivers/velodyne defines them)."""
     types = get_types_from_msg(_PACKET_DEF, "velodyne_msgs/msg/VelodynePacket")
     types.update(get_types_from_msg(_SCAN_DEF, SCAN_TYPE))
     store.register(types)
     return store
+
+
+def velodyne_typestore() -> Any:
+    """The ROS 2 Humble type store plus the two velodyne_msgs types."""
+    return register_velodyne_types(get_typestore(Stores.ROS2_HUMBLE))
 
 
 def _bag_location(path: Path) -> Path:

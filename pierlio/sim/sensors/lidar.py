@@ -14,6 +14,7 @@ the water returns only rarely (spray and foam), weakly.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
@@ -62,7 +63,9 @@ class Vlp16Spec(StrictModel):
 class RayCaster(Protocol):
     """What the LiDAR needs of a world (sim.world.World provides it)."""
 
-    def cast(self, origins_W: FloatArray, directions_W: FloatArray, max_range_m: float) -> _HitsLike: ...
+    def cast(
+        self, origins_W: FloatArray, directions_W: FloatArray, max_range_m: float, checked: bool = True
+    ) -> _HitsLike: ...
 
 
 class _HitsLike(Protocol):
@@ -110,6 +113,7 @@ class Vlp16Sim:
         self._laser = np.arange(CHANNELS_PER_BLOCK) % LASERS
         self._wave_bound_m = float(np.sum(waves.amplitude_m)) + 0.05
         self._R_B_L, self._t_B_L = spec.mount.rotation(), np.asarray(spec.mount.translation_m)
+        self._mount_is_identity = bool(np.allclose(self._R_B_L, np.eye(3)))
 
     def packet_starts_ns(self, t0_ns: int, t1_ns: int) -> npt.NDArray[np.int64]:
         """First-firing times of the packets starting in [t0, t1), whole microseconds (the stamp's unit)."""
@@ -141,11 +145,23 @@ class Vlp16Sim:
         # Azimuth grows clockwise seen from above; in the driver's convention that turns x toward -y.
         return np.asarray(self._azimuth0 + self.omega_rad_s * (time_ns - self.start_ns) / 1e9, dtype=np.float64)
 
-    def _rays_L(self, time_ns: npt.NDArray[np.int64], aside_rad: FloatArray) -> FloatArray:
-        laser = np.broadcast_to(self._laser, (time_ns.size // CHANNELS_PER_BLOCK, CHANNELS_PER_BLOCK)).reshape(-1)
-        az = self._azimuth(time_ns) + aside_rad
-        cos_el, sin_el = self._cos_el[laser], self._sin_el[laser]
-        return np.stack([cos_el * np.cos(az), -cos_el * np.sin(az), sin_el], axis=1)
+    def _rays_L(self, time_ns: npt.NDArray[np.int64]) -> tuple[FloatArray, FloatArray]:
+        """(S, 16, 3) unit rays in the LiDAR frame of the beams' centres and of their aside halves.
+
+        The aside ray alternates left and right of the centre by half the beam's divergence; its direction
+        comes from the centre's by the angle-sum identities, so a sweep costs one cosine and one sine per firing.
+        """
+        az = self._azimuth(time_ns).reshape(-1, LASERS)
+        ca, sa = np.cos(az), np.sin(az)
+        half = self.spec.beam_divergence_mrad / 2000.0
+        side = np.where(np.arange(LASERS) % 2 == 0, 1.0, -1.0) * math.sin(half)
+        ch = math.cos(half)
+        ca2, sa2 = ca * ch - sa * side, sa * ch + ca * side
+        cos_el, sin_el = self._cos_el[None, :], self._sin_el[None, :]
+        sin_b = np.broadcast_to(sin_el, ca.shape)
+        centre = np.stack([cos_el * ca, -cos_el * sa, sin_b], axis=-1)
+        aside = np.stack([cos_el * ca2, -cos_el * sa2, sin_b], axis=-1)
+        return centre, aside
 
     def _fire(self, track: MotionTrack, time_ns: npt.NDArray[np.int64]) -> tuple[FloatArray, FloatArray]:
         """(m, 2) ranges (0 = none) and intensities of the centre and aside rays of m firings.
@@ -158,59 +174,60 @@ class Vlp16Sim:
         if seq_ns[0] < track.start_ns or time_ns.max() > track.end_ns:
             raise SimError("LiDAR firings outside the simulated run")
         motion = track.sample(seq_ns, with_alpha=False)
-        dt = ((time_ns - np.repeat(seq_ns, LASERS)) / 1e9).reshape(-1, LASERS, 1)
+        dt = ((time_ns.reshape(-1, LASERS) - seq_ns[:, None]) / 1e9)[..., None]  # (S, 16, 1)
         omega = motion.omega_B[:, None, :]
-        R_W_B = motion.R_W_B
+        R = motion.R_W_B
         t_B = np.broadcast_to(self._t_B_L, (seq_ns.size, LASERS, 3))
-        origin_B = t_B + dt * np.cross(omega, t_B)
-        origin_W = (origin_B @ R_W_B.transpose(0, 2, 1)).reshape(m, 3)
-        origin_W += (motion.p_W[:, None, :] + motion.v_W[:, None, :] * dt).reshape(m, 3)
-        half = self.spec.beam_divergence_mrad / 2000.0
-        aside = np.where(np.arange(m) % 2 == 0, half, -half)
-        ranges = np.zeros((m, 2))
-        inten = np.zeros((m, 2))
-        for j, offset in enumerate((np.zeros(m), aside)):
-            d_B = (self._rays_L(time_ns, offset) @ self._R_B_L.T).reshape(-1, LASERS, 3)
-            d_W = ((d_B + dt * np.cross(omega, d_B)) @ R_W_B.transpose(0, 2, 1)).reshape(m, 3)
-            share = _CENTRE_SHARE if j == 0 else 1 - _CENTRE_SHARE
-            ranges[:, j], inten[:, j] = self._echo(origin_W, d_W, time_ns, share)
+        origin_W = _rotate(R, t_B + dt * _cross(omega, t_B)) + motion.p_W[:, None, :] + motion.v_W[:, None, :] * dt
+        rays = []
+        for d_L in self._rays_L(time_ns):
+            d_B = d_L if self._mount_is_identity else d_L @ self._R_B_L.T
+            rays.append(_rotate(R, d_B + dt * _cross(omega, d_B)).reshape(m, 3))
+        origins = origin_W.reshape(m, 3)
+        ranges, inten = np.zeros((m, 2)), np.zeros((m, 2))
+        ranges[:, 0], inten[:, 0] = self._echo(origins, rays[0], time_ns)
+        # A beam splits only where the scene has an edge inside its footprint, and there the neighbouring
+        # firings of the same laser (0.2 deg apart, about one beam width) see different ranges: cast the
+        # aside ray only for those firings. Elsewhere its echo would merge with the centre's anyway.
+        edge = np.flatnonzero(_near_edges(ranges[:, 0]))
+        ranges[edge, 1], inten[edge, 1] = self._echo(origins[edge], rays[1][edge], time_ns[edge])
+        inten[:, 0] *= _CENTRE_SHARE / 0.7
+        inten[:, 1] *= (1 - _CENTRE_SHARE) / 0.7
         return ranges, inten
 
     def _echo(
-        self, origin_W: FloatArray, d_W: FloatArray, time_ns: npt.NDArray[np.int64], share: float
+        self, origin_W: FloatArray, d_W: FloatArray, time_ns: npt.NDArray[np.int64]
     ) -> tuple[FloatArray, FloatArray]:
+        """Range (0 = no return) and full-beam intensity of each ray, after water, noise and range limits."""
         spec = self.spec
-        hits = self.world.cast(origin_W, d_W, spec.max_range_m)
-        r = np.asarray(hits.range_m, dtype=np.float64).copy()
+        hits = self.world.cast(origin_W, d_W, spec.max_range_m, checked=False)
+        r = hits.range_m
         hit = np.isfinite(r)
-        inten = np.where(hit, 100.0 * hits.reflectivity * np.maximum(hits.cos_incidence, 0.05) * share / 0.7, 0.0)
-        t_s = (time_ns - self.start_ns) / 1e9
+        inten = 100.0 * hits.reflectivity * np.maximum(hits.cos_incidence, 0.05)
         z_hit = origin_W[:, 2] + np.where(hit, r, 0.0) * d_W[:, 2]
-        near = hit & (z_hit < self._wave_bound_m)
-        if near.any():
+        near = np.flatnonzero(hit & (z_hit < self._wave_bound_m))
+        if near.size:
+            t_s = (time_ns[near] - self.start_ns) / 1e9
             x = origin_W[near, 0] + r[near] * d_W[near, 0]
             y = origin_W[near, 1] + r[near] * d_W[near, 1]
-            under = z_hit[near] < self.waves.elevation_at(x, y, t_s[near])
-            lost = np.flatnonzero(near)[under]
-            hit[lost] = False
-        r = self._water_spray(r, hit, origin_W, d_W, inten)
-        hit = np.isfinite(r) & (r > 0)
-        r = np.where(hit, r + self.rng.normal(0.0, spec.range_noise_m, r.shape), 0.0)
+            hit[near[z_hit[near] < self.waves.elevation_at(x, y, t_s)]] = False
+        r = np.where(hit, r, np.inf)
+        self._water_spray(r, hit, origin_W, d_W, inten)
+        hit = np.isfinite(r)
+        r[hit] += self.rng.normal(0.0, spec.range_noise_m, int(hit.sum()))
         keep = hit & (r >= spec.min_range_m) & (r <= spec.max_range_m)
         return np.where(keep, r, 0.0), np.where(keep, inten, 0.0)
 
     def _water_spray(
         self, r: FloatArray, hit: npt.NDArray[np.bool_], origin_W: FloatArray, d_W: FloatArray, inten: FloatArray
-    ) -> FloatArray:
-        """Rays that reach the water mostly vanish; a rare one comes back weakly from the surface."""
-        r = np.where(hit, r, np.inf)
-        down = ~hit & (d_W[:, 2] < -0.05)
-        to_water = np.where(down, origin_W[:, 2] / np.maximum(-d_W[:, 2], 1e-6), np.inf)
-        spray = down & (to_water < self.spec.max_range_m)
-        spray &= self.rng.random(r.shape) < self.spec.water_return_probability
-        r[spray] = to_water[spray]
-        inten[spray] = self.rng.uniform(1.0, 6.0, int(spray.sum()))
-        return r
+    ) -> None:
+        """Rays that reach the water mostly vanish; a rare one comes back weakly from the surface (in place)."""
+        down = np.flatnonzero(~hit & (d_W[:, 2] < -0.05))
+        chosen = down[self.rng.random(down.size) < self.spec.water_return_probability]
+        to_water = origin_W[chosen, 2] / -d_W[chosen, 2]
+        chosen, to_water = chosen[to_water < self.spec.max_range_m], to_water[to_water < self.spec.max_range_m]
+        r[chosen] = to_water
+        inten[chosen] = self.rng.uniform(1.0, 6.0, chosen.size)
 
     def _arrange(self, dist: FloatArray, inten: FloatArray, n: int) -> tuple[FloatArray, npt.NDArray[np.uint8]]:
         """From the two echoes of every firing to the (n, 12, 32) channels of the chosen return mode."""
@@ -243,6 +260,30 @@ class Vlp16Sim:
         distance[:, 0::2], intensity[:, 0::2] = last_d, _u8(last_i)
         distance[:, 1::2], intensity[:, 1::2] = near_d, _u8(near_i)
         return distance, intensity
+
+
+def _near_edges(ranges: FloatArray) -> npt.NDArray[np.bool_]:
+    """Firings whose previous or next firing of the same laser differs by more than the split distance."""
+    per_laser = ranges.reshape(-1, LASERS)
+    jump = np.abs(np.diff(per_laser, axis=0)) > _SEPARATION_M / 2  # a miss (0) next to a hit counts too
+    edge = np.zeros(per_laser.shape, dtype=bool)
+    edge[1:] |= jump
+    edge[:-1] |= jump
+    return edge.reshape(-1)
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a x b over the last axis, broadcasting (numpy's cross is several times slower on small last axes)."""
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=-1)
+
+
+def _rotate(R: FloatArray, v: FloatArray) -> FloatArray:
+    """R (S, 3, 3) applied to v (S, k, 3), written out: batched 3x3 matmuls are slow in numpy."""
+    r = R[:, None, :, :]
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([r[..., i, 0] * x + r[..., i, 1] * y + r[..., i, 2] * z for i in range(3)], axis=-1)
 
 
 def _u8(values: FloatArray) -> npt.NDArray[np.uint8]:

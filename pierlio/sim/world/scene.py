@@ -121,8 +121,16 @@ class World:
         """(lo, hi) corners of the axis-aligned box around every vertex."""
         return self.vertices_W.min(axis=0), self.vertices_W.max(axis=0)
 
-    def cast(self, origins_W: FloatArray, directions_W: FloatArray, max_range_m: float = math.inf) -> Hits:
-        """First hits of rays from ``origins_W`` ((n, 3), or (3,) for one origin) along unit ``directions_W``."""
+    def cast(
+        self, origins_W: FloatArray, directions_W: FloatArray, max_range_m: float = math.inf, checked: bool = True
+    ) -> Hits:
+        """First hits of rays from ``origins_W`` ((n, 3), or (3,) for one origin) along unit ``directions_W``.
+
+        ``checked=False`` skips the input checks (finite values, unit directions): for callers that build the
+        rays themselves by construction, such as the LiDAR model casting half a million rays per second.
+        """
+        if not checked:
+            return self._hits(origins_W, directions_W, max_range_m)
         directions = _points(directions_W, "directions_W")
         origins = np.asarray(origins_W, dtype=np.float64)
         if origins.shape == (3,):
@@ -135,6 +143,9 @@ class World:
             raise SimError("directions_W must be unit vectors (ranges are measured in direction lengths)")
         if not max_range_m > 0:
             raise SimError(f"max_range_m must be > 0, got {max_range_m}")
+        return self._hits(origins, directions, max_range_m)
+
+    def _hits(self, origins: FloatArray, directions: FloatArray, max_range_m: float) -> Hits:
         t_hit, primitive, normal = self._cast_raw(_rays32(origins, directions))
         miss = ~(np.isfinite(t_hit) & (t_hit <= max_range_m))
         part = self.triangle_part[primitive]
