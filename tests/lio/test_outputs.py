@@ -32,7 +32,8 @@ def test_tum_round_trip(tmp_path: Path) -> None:
 def test_pcd_csv_json(tmp_path: Path) -> None:
     points = np.random.default_rng(2).normal(size=(100, 3))
     write_pcd(tmp_path / "map.pcd", points)
-    np.testing.assert_allclose(np.asarray(o3d.io.read_point_cloud(str(tmp_path / "map.pcd")).points), points)
+    back = np.asarray(o3d.io.read_point_cloud(tmp_path / "map.pcd").points, dtype=np.float64)
+    np.testing.assert_allclose(back, points)
 
     @dataclass
     class Row:
