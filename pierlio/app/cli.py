@@ -9,6 +9,7 @@ from rich.console import Console
 
 from pierlio.app.decode import decode_app
 from pierlio.app.inspect_cmd import inspect
+from pierlio.app.replay_cmd import replay
 from pierlio.app.run_cmds import decay, table2
 from pierlio.app.simulate_cmd import simulate
 from pierlio.core.errors import PierlioError
@@ -25,6 +26,7 @@ app.command()(table2)
 app.command()(decay)
 app.command()(simulate)
 app.command()(inspect)
+app.command()(replay)
 
 err_console = Console(stderr=True)
 
