@@ -1,0 +1,140 @@
+"""GNSS in the smoother: RTK fixes align T_ENU_L and tie the trajectory to ENU; corrupted fixes under the
+deck (metres off while claiming a metre) are gated out and leave the trajectory no worse; a jump among the
+alignment fixes is dropped; every refusal has its reason."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from pierlio.drivers.types import FixQuality, GnssFix
+from pierlio.fusion.params import FusionParams
+from tests.fusion.synthetic import Result, Run, estimate, gnss_params, make_run, rtk
+
+UNDER_DECK_S = 15.0  # open sky before, under the pier after
+CORRUPTED = (FixQuality.SINGLE, FixQuality.DGNSS, FixQuality.RTK_FLOAT)
+
+
+@pytest.fixture(scope="module")
+def run() -> Run:
+    return make_run(40.0, seed=7)
+
+
+@pytest.fixture(scope="module")
+def without(run: Run) -> Result:
+    return estimate(run)
+
+
+@pytest.fixture(scope="module")
+def with_rtk(run: Run) -> Result:
+    return estimate(run, gnss_params(), rtk)
+
+
+def _yaw_error_deg(run: Run, T_ENU_L: np.ndarray) -> float:
+    dT = np.linalg.inv(run.T_W_L) @ T_ENU_L
+    return float(np.degrees(Rotation.from_matrix(dT[:3, :3]).as_rotvec()[2]))
+
+
+def _travelled_m(run: Run) -> float:
+    p = np.array([run.T_W_B(int(t))[:3, 3] for t in run.keyframe_ns])
+    return float(np.sum(np.linalg.norm(np.diff(p[:, :2], axis=0), axis=1)))
+
+
+def test_rtk_fixes_align_T_ENU_L(run: Run, with_rtk: Result, without: Result) -> None:
+    sm = with_rtk.smoother
+    reasons = Counter(d.reason for _, d in with_rtk.decisions)
+    # Buffered until 3 m of baseline, aligned once, then every fix gated and accepted.
+    assert reasons["aligned"] == 1 and reasons["aligning"] > 10 and reasons["accepted"] > 100
+    assert sum(not d.used for _, d in with_rtk.decisions) <= 2
+    T = sm.T_ENU_L()
+    assert T is not None and sm.datum is not None
+    assert _travelled_m(run) > 10.0
+    # Measured 0.14 deg and 1-2 cm; the yaw is limited by how well the LiDAR ties heading to track.
+    assert abs(_yaw_error_deg(run, T)) < 1.0
+    np.testing.assert_allclose(T[:3, 3], run.T_W_L[:3, 3], atol=0.05)
+    assert abs(math.degrees(math.atan2(math.hypot(T[2, 0], T[2, 1]), T[2, 2]))) < 0.5  # roll/pitch stay ~0
+    enu = with_rtk.position_error_ENU_m(run)
+    assert np.sqrt(np.mean(enu**2)) < 0.03 and enu.max() < 0.06  # measured 0.010 and 0.017 m
+    # The fixes also straighten the trajectory in L (measured 0.040 against 0.069 m RMS).
+    assert np.mean(with_rtk.position_error_L_m(run) ** 2) < np.mean(without.position_error_L_m(run) ** 2)
+    cov = sm.T_ENU_L_covariance()
+    assert cov is not None and math.degrees(math.sqrt(cov[2, 2])) < 1.0
+
+
+def _under_the_deck(run: Run, k: int) -> list[GnssFix]:
+    """Open sky RTK, then under the deck in 4 s spells: 2 s without a fix, 2 s of a multipath jump of 5 m
+    (a new direction each spell) while the receiver claims 1 m and a modest quality."""
+    out = []
+    for t in run.fix_times(k):
+        s = run.seconds(t)
+        if s < UNDER_DECK_S:
+            out.append(run.fix(t))
+            continue
+        spell = int((s - UNDER_DECK_S) // 4.0)
+        if (s - UNDER_DECK_S) % 4.0 < 2.0:
+            out.append(run.fix(t, quality=FixQuality.NO_FIX))
+            continue
+        angle = 2.4 * spell
+        jump = 5.0 * np.array([math.cos(angle), math.sin(angle), 0.2])
+        out.append(run.fix(t, 0.3, 0.3, jump, CORRUPTED[spell % 3], claimed_h_m=1.0))
+    return out
+
+
+def _open_sky_only(run: Run, k: int) -> list[GnssFix]:
+    return [f for f in _under_the_deck(run, k) if run.seconds(f.stamp_ns) < UNDER_DECK_S]
+
+
+def test_corrupted_fixes_are_rejected_and_do_no_harm(run: Run, without: Result) -> None:
+    res = estimate(run, gnss_params(), _under_the_deck)
+    corrupted = [d for f, d in res.decisions if f.quality in CORRUPTED]
+    assert len(corrupted) > 40
+    rejected = [d for d in corrupted if not d.used]
+    assert len(rejected) >= 0.95 * len(corrupted)  # measured: all of them
+    assert {d.reason for d in rejected} == {"gate"} and min(d.mahalanobis for d in rejected) > 4.0
+    assert Counter(d.reason for f, d in res.decisions if f.quality == FixQuality.NO_FIX)["no fix"] > 40
+    # No worse than the same open-sky fixes without the corrupted ones, nor than no GNSS at all.
+    clean = estimate(run, gnss_params(), _open_sky_only)
+    err, clean_err = res.position_error_L_m(run), clean.position_error_L_m(run)
+    assert np.sqrt(np.mean(err**2)) < np.sqrt(np.mean(clean_err**2)) + 0.005
+    assert np.sqrt(np.mean(err**2)) <= np.sqrt(np.mean(without.position_error_L_m(run) ** 2)) + 0.005
+    np.testing.assert_allclose(res.position_error_ENU_m(run), clean.position_error_ENU_m(run), atol=0.02)
+
+
+def test_a_jump_among_the_alignment_fixes_is_dropped(run: Run) -> None:
+    jump_at = next(ts for k in range(15, 30) if (ts := run.fix_times(k)))[0]  # 2 s in: inside the alignment buffer
+
+    def with_jump(r: Run, k: int) -> list[GnssFix]:
+        # Claiming RTK fixed and 1 cm: the quality screen lets it through; only the fit can catch it.
+        return [r.fix(t, offset_ENU_m=np.array([4.0, -3.0, 0.0])) if t == jump_at else r.fix(t) for t in r.fix_times(k)]
+
+    res = estimate(run, gnss_params(), with_jump)
+    sm = res.smoother
+    assert sm.alignment_outliers == [jump_at]
+    T = sm.T_ENU_L()
+    assert T is not None and abs(_yaw_error_deg(run, T)) < 1.0
+
+
+def test_the_datum_is_the_first_usable_fix_and_stale_fixes_are_refused(run: Run) -> None:
+    first_k = 15
+
+    def late(r: Run, k: int) -> list[GnssFix]:
+        if k < first_k:
+            return [r.fix(t, quality=FixQuality.NO_FIX) for t in r.fix_times(k)]
+        # One fix a second too late for its keyframe, then good ones.
+        stale = [r.fix(int(r.keyframe_ns[k]) - 1_000_000_000)] if k == first_k else []
+        return stale + [r.fix(t) for t in r.fix_times(k)]
+
+    res = estimate(run, FusionParams(), late)
+    reasons = [d.reason for _, d in res.decisions]
+    assert reasons[: reasons.index("time offset")].count("no fix") > 0 and "time offset" in reasons
+    first_used = next(f for f, d in res.decisions if d.used)
+    datum = res.smoother.datum
+    assert datum is not None and (datum.lat_deg, datum.lon_deg, datum.h_m) == (
+        first_used.lat_deg, first_used.lon_deg, first_used.height_m,
+    )  # fmt: skip
+    T = res.smoother.T_ENU_L()
+    assert T is not None and abs(_yaw_error_deg(run, T)) < 1.0  # ENU at another origin: the same yaw
