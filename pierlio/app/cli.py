@@ -10,6 +10,7 @@ from rich.console import Console
 from pierlio.app.decode import decode_app
 from pierlio.app.inspect_cmd import inspect
 from pierlio.app.replay_cmd import replay
+from pierlio.app.run_cmd import run
 from pierlio.app.run_cmds import decay, table2
 from pierlio.app.simulate_cmd import simulate
 from pierlio.core.errors import PierlioError
@@ -27,6 +28,7 @@ app.command()(decay)
 app.command()(simulate)
 app.command()(inspect)
 app.command()(replay)
+app.command()(run)
 
 err_console = Console(stderr=True)
 

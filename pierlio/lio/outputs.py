@@ -91,7 +91,9 @@ def write_json(path: Path, data: Mapping[str, Any]) -> None:
 
 def _cell(value: Any) -> Any:
     if isinstance(value, float):
-        return "" if math.isnan(value) else f"{value:.6g}"
+        if math.isnan(value):
+            return ""
+        return f"{value:.6f}" if abs(value) >= 1e5 else f"{value:.6g}"  # stamps keep their microseconds
     return value
 
 

@@ -1,0 +1,64 @@
+"""The estimator's configuration: the front end, the back end, and the orchestration between them."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from pierlio.core.model import StrictModel
+from pierlio.fusion.params import FusionParams
+from pierlio.lio.registration import FrontendParams
+
+
+class InitParams(StrictModel):
+    """Initialization in motion: LiDAR odometry over a short window, then gravity, velocities and gyro bias
+    from the IMU against it. No static period is needed; the boat may be rolling."""
+
+    window_s: float = Field(2.0, ge=0.5, le=30.0)
+    min_scans: int = Field(10, ge=4)
+    # |g| from the fit must lie this close to the configured gravity, or the window is retried.
+    gravity_tolerance_m_s2: float = Field(0.3, gt=0.0)
+
+
+class LoopParams(StrictModel):
+    """Loop closure: candidates by distance and time gap, verified by registration against a submap."""
+
+    enabled: bool = True
+    search_radius_m: float = Field(4.0, gt=0.0)
+    min_time_gap_s: float = Field(20.0, ge=0.0)
+    submap_keyframes: int = Field(6, ge=1)  # on each side of the candidate
+    min_inlier_share: float = Field(0.7, gt=0.0, le=1.0)
+    max_correction_m: float = Field(1.5, gt=0.0)
+    every_n_keyframes: int = Field(5, ge=1)
+    sigma_scale: float = Field(2.0, gt=0.0)  # loop covariance = scale^2 x registration covariance
+
+
+class KeyframeParams(StrictModel):
+    """Map keyframes (kept for loop closure and the output map): a new one after this much motion or time.
+    Every scan is a state of the smoother; keyframes only decide which clouds are stored."""
+
+    distance_m: float = Field(1.0, gt=0.0)
+    rotation_deg: float = Field(15.0, gt=0.0)
+    time_s: float = Field(5.0, gt=0.0)
+    map_voxel_m: float = Field(0.2, gt=0.0)
+
+
+class HealthParams(StrictModel):
+    """When a scan's registration is not trusted, and when the estimate has diverged."""
+
+    min_inlier_share: float = Field(0.3, ge=0.0, le=1.0)
+    max_correction_m: float = Field(1.0, gt=0.0)  # registration moved the IMU prediction this far: suspicious
+    max_speed_m_s: float = Field(5.0, gt=0.0)  # a small USV never goes this fast: the state has diverged
+    lidar_sigma_scale: float = Field(1.0, gt=0.0)
+
+
+class EstimatorConfig(StrictModel):
+    frontend: FrontendParams = FrontendParams()
+    fusion: FusionParams = FusionParams()
+    init: InitParams = InitParams()
+    keyframes: KeyframeParams = KeyframeParams()
+    loops: LoopParams = LoopParams()
+    health: HealthParams = HealthParams()
+    deskew: Literal["imu", "none"] = "imu"
+    use_gnss: bool = True

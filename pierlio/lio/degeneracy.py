@@ -1,0 +1,168 @@
+"""How well a registration constrains each direction of the pose, from its point-to-plane correspondences.
+
+Information: H = share * sum_i w_i J_i^T J_i / sigma^2 with the rows J_i = [(p_i x n_i)^T, n_i^T] of
+``planes`` (xi = [omega, t], gtsam Pose3 tangent order, body frame). ``share`` accounts for residuals not
+being independent (the map, the deskew and the voxelization move neighbouring points together).
+
+Degeneracy is decided by localizability, not by eigenvalue ratios. Eigenvalues mix units (rotation is
+worth more the farther the points) and the normals' own noise (a PCA normal of 8 neighbours tilts by a few
+degrees) gives every direction a small but confident-looking information, so a long wall never looks
+exactly degenerate. Instead, for the principal directions d of the translation block H_tt and of the
+rotation block H_rr, count the correspondences that really act along d: the weighted sum of |c_i . d|
+over the points whose |c_i . d| exceeds ``alignment_min`` (c_i = n_i for translation, the unit moment
+(p_i x n_i) / |p_i x n_i| for rotation). A direction with fewer such points than ``min_localizability``,
+or than ``min_localizability_share`` of all the matches, is degenerate (the idea of X-ICP, Tuna et al. 2023).
+
+The covariance for a graph factor gives a degenerate direction exactly the weak floor information
+(sigma ``max_sigma_m``) and every other direction at least it, so the graph is never singular and never
+trusts the scan where it saw nothing. Eigenvalues, the condition number and the floor are taken in scaled
+coordinates u = [lever * omega, t] (metres; ``lever`` the matched points' median range).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from pydantic import Field
+
+from pierlio.core.model import StrictModel
+from pierlio.lio import so3
+from pierlio.lio.planes import PlaneMatches, PlaneParams
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class DegeneracyParams(StrictModel):
+    planes: PlaneParams = PlaneParams()
+    share: float = Field(0.5, gt=0.0, le=1.0)  # the independent share of the correspondences
+    alignment_min: float = Field(0.2, gt=0.0, lt=1.0)  # |c . d| below this does not constrain d
+    min_localizability: float = Field(5.0, ge=0.0)  # aligned points (weighted) a direction needs...
+    min_localizability_share: float = Field(0.01, ge=0.0, lt=1.0)  # ...and this share of all the matches
+    max_sigma_m: float = Field(2.0, gt=0.0)  # the sigma of a degenerate direction (in u: metres)
+
+
+@dataclass(frozen=True, slots=True)
+class DegeneracyReport:
+    """Per-scan conditioning. Directions are unit 6-vectors in xi = [omega, t]; eigenvalues in u (1/m^2)."""
+
+    information: FloatArray  # (6, 6) H in xi
+    eigenvalues: FloatArray  # (6,) of H in u, ascending
+    lever_m: float
+    directions: FloatArray  # (6, 6) columns: the rotation block's then the translation block's principal axes
+    localizability: FloatArray  # (6,) aligned points per direction
+    degenerate_mask: npt.NDArray[np.bool_]  # (6,)
+
+    @property
+    def degenerate(self) -> bool:
+        return bool(self.degenerate_mask.any())
+
+    @property
+    def degenerate_count(self) -> int:
+        return int(self.degenerate_mask.sum())
+
+    @property
+    def degenerate_directions(self) -> FloatArray:
+        """(6, k) the degenerate directions, orthonormal."""
+        return np.asarray(self.directions[:, self.degenerate_mask], dtype=np.float64)
+
+    @property
+    def min_eigenvalue(self) -> float:
+        return float(self.eigenvalues[0])
+
+    @property
+    def max_eigenvalue(self) -> float:
+        return float(self.eigenvalues[-1])
+
+    @property
+    def condition_number(self) -> float:
+        return self.max_eigenvalue / self.min_eigenvalue if self.min_eigenvalue > 0 else float("inf")
+
+    @property
+    def min_localizability(self) -> float:
+        return float(self.localizability.min())
+
+    @property
+    def weakest_direction(self) -> FloatArray:
+        """(6,) the least localizable direction, sign fixed so its largest entry is positive."""
+        v = self.directions[:, int(np.argmin(self.localizability))]
+        return np.asarray(v if v[int(np.argmax(np.abs(v)))] >= 0 else -v, dtype=np.float64)
+
+    def scaling(self) -> FloatArray:
+        """(6,) S with xi = S * u."""
+        return np.array([1.0 / self.lever_m] * 3 + [1.0] * 3)
+
+
+def information_matrix(matches: PlaneMatches, params: DegeneracyParams) -> FloatArray:
+    """(6, 6) H in the xi = [omega, t] order, body frame, as a gtsam Pose3 noise model wants it."""
+    return _information(matches.jacobian(), matches.weight, params)
+
+
+def _information(J: FloatArray, weight: FloatArray, params: DegeneracyParams) -> FloatArray:
+    H = (J * weight[:, None]).T @ J
+    return np.asarray(params.share * H / params.planes.point_sigma_m**2, dtype=np.float64)
+
+
+def analyse(matches: PlaneMatches, params: DegeneracyParams) -> DegeneracyReport:
+    """The information, its scaled eigenvalues, and the localizability of each principal direction."""
+    J = matches.jacobian()
+    H = _information(J, matches.weight, params)
+    lever = matches.lever_m
+    S = np.array([1.0 / lever] * 3 + [1.0] * 3)
+    evals = np.maximum(np.linalg.eigvalsh(H * S[:, None] * S[None, :]), 0.0)
+    moments, normals = J[:, :3], J[:, 3:]
+    unit_moments = moments / np.maximum(np.linalg.norm(moments, axis=1, keepdims=True), 1e-9)
+    directions = np.zeros((6, 6))
+    localizability = np.zeros(6)
+    for block, contributions in ((slice(0, 3), unit_moments), (slice(3, 6), normals)):
+        _, axes = np.linalg.eigh(H[block, block])
+        directions[block, block] = axes
+        along = np.abs(contributions @ axes)  # (m, 3)
+        counted = np.where(along > params.alignment_min, along, 0.0)
+        localizability[block] = matches.weight @ counted
+    needed = max(params.min_localizability, params.min_localizability_share * float(matches.weight.sum()))
+    mask = localizability < needed
+    return DegeneracyReport(H, evals, lever, directions, localizability, mask)
+
+
+def covariance(report: DegeneracyReport, params: DegeneracyParams) -> FloatArray:
+    """(6, 6) the factor covariance in xi: degenerate directions at the floor information, every other
+    eigenvalue (in u) raised to at least it."""
+    floor = 1.0 / params.max_sigma_m**2
+    S = report.scaling()
+    H_u = report.information * S[:, None] * S[None, :]
+    D = report.degenerate_directions  # block-pure, so the same unit vectors in u
+    P = np.eye(6) - D @ D.T
+    H_u = P @ H_u @ P + floor * (D @ D.T)
+    evals, V = np.linalg.eigh((H_u + H_u.T) / 2)
+    cov_u = (V / np.maximum(evals, floor)[None, :]) @ V.T
+    return np.asarray(cov_u * S[:, None] * S[None, :], dtype=np.float64)
+
+
+def subspace_step(matches: PlaneMatches, report: DegeneracyReport) -> FloatArray:
+    """(6,) the Gauss-Newton update xi of the point-to-plane residuals, confined to the directions the
+    report found localizable (along a degenerate direction the pose keeps its prior value)."""
+    if len(matches) == 0 or report.degenerate_count == 6:
+        return np.zeros(6)
+    D = report.degenerate_directions
+    evals, V = np.linalg.eigh(np.eye(6) - D @ D.T)
+    B = V[:, evals > 0.5]  # orthonormal basis of the localizable subspace
+    S = report.scaling()
+    J_u = matches.jacobian() * S[None, :]
+    J_z = J_u @ B
+    w = matches.weight
+    H_z = (J_z * w[:, None]).T @ J_z
+    g_z = J_z.T @ (w * matches.residual_m)
+    if np.linalg.cond(H_z) > 1e12:
+        return np.zeros(6)
+    return np.asarray(S * (B @ np.linalg.solve(H_z, -g_z)), dtype=np.float64)
+
+
+def keep_prior_along(report: DegeneracyReport, T_L_B: FloatArray, T_L_B_prior: FloatArray) -> FloatArray:
+    """(4, 4) T_L_B with its component along the degenerate directions replaced by the prior's."""
+    if not report.degenerate:
+        return T_L_B
+    D = report.degenerate_directions
+    delta = so3.log_se3(so3.inverse(T_L_B) @ T_L_B_prior)
+    return np.asarray(T_L_B @ so3.exp_se3(D @ (D.T @ delta)), dtype=np.float64)

@@ -1,0 +1,101 @@
+"""Per-point motion compensation of a sweep: every point moved to the sweep's reference instant.
+
+A VLP-16 sweep takes 0.1 s, during which a boat on waves rolls and pitches by degrees; each point was
+measured from the pose at its own time. Deskewing expresses every point in the base frame B at one
+reference instant: p_B(ref) = T_L_B(ref)^-1 T_L_B(t_i) T_B_lidar p_i.
+
+The reference instant is the sweep's END (its last point's time): the newest instant the sweep describes,
+so the registered pose is as fresh as the data allows (IMU-rate odometry runs on from it with the least
+latency) and propagation never has to run backwards from the previous scan's pose. With IMU propagation
+the deskew error grows with velocity error times (ref - t_i), at most 0.1 s: 5 mm for 5 cm/s.
+
+Modes, for the ablation benchmark: the IMU-propagated motion (``ImuTrajectory``, rotation and translation
+per point), kiss-icp's constant velocity from the two previous poses, and none (the sweep taken as rigid).
+"""
+
+from __future__ import annotations
+
+from typing import Literal, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from pierlio.core.errors import NavError
+from pierlio.drivers.types import PointCloud
+from pierlio.lio import so3
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+DeskewMode = Literal["imu", "constant_velocity", "none"]
+
+
+class PointMotion(Protocol):
+    """What deskewing needs of a motion: points seen in B at their own instants, expressed in B at ref."""
+
+    def move_points(self, time_ns: IntArray, points_B: FloatArray, ref_ns: int) -> FloatArray: ...
+
+
+class ConstantVelocity:
+    """kiss-icp's motion model: the body twist between two earlier poses, assumed to continue unchanged."""
+
+    def __init__(self, T_L_B_a: FloatArray, t_a_ns: int, T_L_B_b: FloatArray, t_b_ns: int) -> None:
+        if t_b_ns <= t_a_ns:
+            raise NavError(f"constant velocity needs two poses in time order, got {t_a_ns} and {t_b_ns} ns")
+        # Twist per second in B: T_b = T_a Exp(xi (t_b - t_a)), so T(ref)^-1 T(t) = Exp(xi (t - ref)).
+        self.xi_per_s = so3.log_se3(so3.inverse(T_L_B_a) @ T_L_B_b) / ((t_b_ns - t_a_ns) / 1e9)
+
+    def move_points(self, time_ns: IntArray, points_B: FloatArray, ref_ns: int) -> FloatArray:
+        dt_s = (np.asarray(time_ns, dtype=np.int64) - ref_ns) / 1e9
+        return so3.exp_se3_apply(dt_s[:, None] * self.xi_per_s[None, :], points_B)
+
+    def predict(self, T_L_B_b: FloatArray, t_b_ns: int, t_ns: int) -> FloatArray:
+        """(4, 4) the pose at ``t_ns`` continuing the twist from ``T_L_B_b`` (kiss-icp's initial guess)."""
+        return np.asarray(T_L_B_b @ so3.exp_se3(self.xi_per_s * ((t_ns - t_b_ns) / 1e9)), dtype=np.float64)
+
+
+def reference_time_ns(cloud: PointCloud) -> int:
+    """The instant a deskewed sweep describes: its last point's time (the sweep stamp when it is empty)."""
+    return int(cloud.time_ns.max()) if len(cloud) else int(cloud.stamp_ns)
+
+
+def crop(cloud: PointCloud, min_range_m: float, max_range_m: float) -> PointCloud:
+    """The sweep without non-finite points and without points outside [min, max] range from the sensor
+    (the minimum removes the boat's own mast and crew; the maximum, far sparse returns)."""
+    xyz = cloud.xyz_m
+    r2 = np.einsum("ij,ij->i", xyz, xyz)  # NaN and inf fail both comparisons below
+    keep = (r2 >= min_range_m * min_range_m) & (r2 <= max_range_m * max_range_m)
+    if keep.all():
+        return cloud
+    return PointCloud(
+        stamp_ns=cloud.stamp_ns,
+        xyz_m=xyz[keep],
+        intensity=cloud.intensity[keep],
+        ring=cloud.ring[keep],
+        time_ns=cloud.time_ns[keep],
+        return_type=cloud.return_type[keep],
+    )
+
+
+def to_base(xyz_lidar: FloatArray, T_B_lidar: FloatArray) -> FloatArray:
+    """(n, 3) sensor-frame points in B (one rigid transform; no motion)."""
+    return np.asarray(xyz_lidar @ T_B_lidar[:3, :3].T + T_B_lidar[:3, 3], dtype=np.float64)
+
+
+def deskew(cloud: PointCloud, T_B_lidar: FloatArray, motion: PointMotion | None, ref_ns: int) -> FloatArray:
+    """(n, 3) the sweep's points in B at ``ref_ns``, each moved by ``motion`` from its own time
+    (``motion`` None: the rigid sweep, i.e. no deskew)."""
+    points_B = to_base(np.asarray(cloud.xyz_m, dtype=np.float64), T_B_lidar)
+    if motion is None or len(cloud) == 0:
+        return points_B
+    return motion.move_points(np.asarray(cloud.time_ns, dtype=np.int64), points_B, ref_ns)
+
+
+class ClampedMotion:
+    """A motion known from ``start_ns`` on (an IMU propagation from the previous state): a sweep's first
+    points, taken a few microseconds before that state, are moved from the start."""
+
+    def __init__(self, motion: PointMotion, start_ns: int) -> None:
+        self._motion, self._start = motion, start_ns
+
+    def move_points(self, time_ns: np.ndarray, points_B: FloatArray, ref_ns: int) -> FloatArray:
+        return self._motion.move_points(np.maximum(time_ns, self._start), points_B, ref_ns)

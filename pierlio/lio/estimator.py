@@ -1,0 +1,394 @@
+"""The LiDAR-inertial estimator: IMU propagation, per-point deskew, scan-to-map registration, GTSAM smoothing.
+
+Per scan: propagate the latest optimized state through the IMU to every point's instant (bias-corrected),
+deskew the sweep to its last point, register it against the local map starting from the IMU prediction,
+then add a smoother state tied to the previous one by a CombinedImuFactor and by the LiDAR's relative pose
+(with the registration's own, degeneracy-aware covariance). GNSS fixes (when enabled) go to the smoother's
+gate; map keyframes feed loop closure. A scan whose registration is not trusted adds no LiDAR factor (the
+IMU bridges it), and the map is not updated with it.
+
+The registration lives in its own frame (the map's): poses it returns drift with the map, the smoother's do
+not. Only relative motion crosses between them: the guess is the last registered pose moved by the IMU's
+predicted increment, and the LiDAR factor is the increment between consecutive registrations.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections import Counter, deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pierlio.core.errors import NavError, PierlioError
+from pierlio.drivers.types import GnssFix, ImuSample, PointCloud
+from pierlio.fusion.preintegration import ImuBias as FusionBias
+from pierlio.fusion.preintegration import ImuPreintegrator
+from pierlio.fusion.smoother import Smoother
+from pierlio.lio import so3
+from pierlio.lio.config import EstimatorConfig
+from pierlio.lio.deskew import ClampedMotion, crop, deskew, reference_time_ns
+from pierlio.lio.imu_buffer import ImuBuffer
+from pierlio.lio.initialization import Initializer, InitResult
+from pierlio.lio.loop_closure import LoopCloser
+from pierlio.lio.propagation import ImuBias, NavState, Strapdown
+from pierlio.lio.registration import RegistrationResult, ScanToMap
+
+FloatArray = np.ndarray
+
+
+@dataclass(frozen=True)
+class Extrinsics:
+    """Sensor mounts in base_link, and where they came from (the bag's /tf_static, a config, or identity)."""
+
+    T_B_lidar: FloatArray
+    T_B_imu: FloatArray
+    p_B_antenna: FloatArray
+    source: str = "identity"
+
+
+@dataclass
+class ScanRecord:
+    """One row of keyframes.csv: what happened to one scan."""
+
+    t_s: float
+    state: int
+    keyframe: bool
+    lidar_factor: bool
+    reason: str
+    points: int
+    correspondences: int
+    inlier_share: float
+    mean_residual_m: float
+    degenerate: bool
+    min_eigenvalue: float
+    condition_number: float
+    gnss_used: int
+    gnss_rejected: int
+    gnss_reasons: str
+    loop_closure: str
+    processing_ms: float
+
+
+@dataclass
+class EstimatorStats:
+    scans: int = 0
+    scans_dropped: Counter[str] = field(default_factory=Counter)
+    states: int = 0
+    keyframes: int = 0
+    lidar_rejected: int = 0
+    gnss_used: int = 0
+    gnss_rejected: Counter[str] = field(default_factory=Counter)
+    loop_closures: int = 0
+    loop_candidates: int = 0
+    recoveries: int = 0
+    init_attempts: int = 0
+    smoother_errors: int = 0
+    processing_s: float = 0.0
+
+
+class Estimator:
+    """Feed measurements in arrival order; read the trajectory at the end (or the latest state at any time)."""
+
+    def __init__(self, config: EstimatorConfig, extrinsics: Extrinsics) -> None:
+        self.config, self.ex = config, extrinsics
+        self.imu = ImuBuffer()
+        self.stats = EstimatorStats()
+        self.records: list[ScanRecord] = []
+        self._pending: deque[PointCloud] = deque()
+        self._gnss: deque[GnssFix] = deque()
+        self._strapdown = Strapdown(extrinsics.T_B_imu)
+        self._preint = ImuPreintegrator(config.fusion.imu, extrinsics.T_B_imu)
+        self._frontend = ScanToMap(config.frontend)
+        self._init = Initializer(config.init, config.fusion.imu, self._frontend, extrinsics.T_B_lidar,
+                                 extrinsics.T_B_imu)  # fmt: skip
+        self._smoother: Smoother | None = None
+        self._k = -1
+        self._T_reg_last = np.eye(4)
+        self._loops = LoopCloser(config.loops, config.keyframes, config.frontend)
+        self._last_keyframe: tuple[int, FloatArray] | None = None
+        self._finished: list[tuple[int, FloatArray]] = []  # states of smoothers retired by a recovery
+
+    # ---- input -------------------------------------------------------------------------------------------
+
+    def add_imu(self, sample: ImuSample) -> None:
+        self.imu.append(sample)
+        self._process_ready()
+
+    def add_gnss(self, fix: GnssFix) -> None:
+        if self.config.use_gnss:
+            self._gnss.append(fix)
+
+    def add_scan(self, cloud: PointCloud) -> None:
+        if len(cloud) == 0:
+            self.stats.scans_dropped["empty"] += 1
+            return
+        if self._pending and reference_time_ns(cloud) <= reference_time_ns(self._pending[-1]):
+            self.stats.scans_dropped["time went backwards"] += 1
+            return
+        self._pending.append(cloud)
+        self._process_ready()
+
+    def finish(self) -> None:
+        """Process what is still waiting for IMU samples (the end of a recording)."""
+        while self._pending:
+            self._process(self._pending.popleft())
+
+    # ---- output ------------------------------------------------------------------------------------------
+
+    @property
+    def initialized(self) -> bool:
+        return self._smoother is not None
+
+    def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
+        """(stamps ns (n,), T_L_B (n, 4, 4)) of every smoother state, as finally optimized."""
+        rows = list(self._finished)
+        if self._smoother is not None:
+            rows += [(s.t_ns, s.T_L_B) for s in (self._smoother.state(k) for k in self._smoother.keyframes())]
+        rows.sort(key=lambda r: r[0])
+        if not rows:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4))
+        return np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1] for r in rows])
+
+    def imu_rate_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
+        """The optimized states carried through the IMU samples between them (the IMU-rate odometry)."""
+        if self._smoother is None:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4))
+        stamps, poses = [], []
+        keys = self._smoother.keyframes()
+        for a, b in itertools.pairwise(keys):
+            sa, sb = self._smoother.state(a), self._smoother.state(b)
+            arrays = self.imu.between(sa.t_ns, sb.t_ns)
+            inside = arrays.stamp_ns[(arrays.stamp_ns >= sa.t_ns) & (arrays.stamp_ns < sb.t_ns)]
+            if inside.size == 0:
+                continue
+            try:
+                traj = self._strapdown.propagate(_nav(sa.t_ns, sa.T_L_B, sa.v_L), _bias(sa.bias), arrays, sb.t_ns)
+            except NavError:
+                continue
+            R, p = traj.poses(inside)
+            for stamp, Ri, pi in zip(inside.tolist(), R, p, strict=True):
+                stamps.append(stamp)
+                poses.append(so3.transform(Ri, pi))
+        return np.array(stamps, dtype=np.int64), np.array(poses).reshape(-1, 4, 4)
+
+    def map_points(self) -> FloatArray:
+        poses = dict(zip(*self._keyed_poses(), strict=True))
+        return self._loops.map_points(poses)
+
+    def T_ENU_L(self) -> FloatArray | None:
+        return None if self._smoother is None else self._smoother.T_ENU_L()
+
+    def datum(self) -> object:
+        return None if self._smoother is None else self._smoother.datum
+
+    # ---- processing --------------------------------------------------------------------------------------
+
+    def _process_ready(self) -> None:
+        last = self.imu.last_ns
+        while self._pending and last is not None and reference_time_ns(self._pending[0]) <= last:
+            self._process(self._pending.popleft())
+
+    def _process(self, cloud: PointCloud) -> None:
+        tic = time.perf_counter()
+        self.stats.scans += 1
+        cloud = crop(cloud, self.config.frontend.min_range_m, self.config.frontend.max_range_m)
+        try:
+            if self._smoother is None:
+                self._initialize(cloud)
+            else:
+                self._track(cloud, tic)
+        except PierlioError as err:
+            # One bad scan must not end the run: count it, keep the state, go on with the next.
+            self.stats.scans_dropped[type(err).__name__ + ": " + str(err)[:80]] += 1
+        self.stats.processing_s += time.perf_counter() - tic
+
+    def _initialize(self, cloud: PointCloud) -> None:
+        if self.imu.last_ns is None or self.imu.first_ns is None or int(cloud.time_ns.min()) < self.imu.first_ns:
+            self.stats.scans_dropped["before the first IMU sample"] += 1
+            return
+        self._init.add_scan(cloud, self.imu)
+        self.stats.init_attempts = self._init.attempts
+        if self._init.result is not None:
+            self._start_smoother(self._init.result)
+
+    def _start_smoother(self, result: InitResult) -> None:
+        smoother = Smoother(self.config.fusion, self.ex.p_B_antenna)
+        # The map was built in the provisional frame: rebuild it in L from the same deskewed scans.
+        self._frontend.local_map.clear()
+        bias = FusionBias.of(np.zeros(3), result.gyro_bias_rad_s)
+        first = result.scans[0]
+        smoother.initialize(0, first.stamp_ns, result.T_L_B[0], result.v_L[0], bias)
+        self._frontend.local_map.update(first.points_B, result.T_L_B[0])
+        for i in range(1, len(result.scans)):
+            scan, prev = result.scans[i], result.scans[i - 1]
+            imu = self.imu.between(prev.stamp_ns, scan.stamp_ns)
+            pim = self._preint.preintegrate(imu.stamp_ns, imu.gyro_rad_s, imu.accel_m_s2, prev.stamp_ns,
+                                            scan.stamp_ns, bias)  # fmt: skip
+            T_rel = so3.inverse(result.T_L_B[i - 1]) @ result.T_L_B[i]
+            smoother.add_keyframe(
+                i, scan.stamp_ns, pim, lidar_between=(i - 1, T_rel, self._lidar_cov(scan.registration))
+            )
+            self._frontend.local_map.update(scan.points_B, result.T_L_B[i])
+        smoother.update()
+        self._smoother = smoother
+        self._k = len(result.scans) - 1
+        self._T_reg_last = result.T_L_B[-1]
+        for i, scan in enumerate(result.scans):
+            self._loops.consider(i, scan.stamp_ns, scan.points_B, result.T_L_B[i])
+            self.records.append(self._record(scan.stamp_ns, i, scan.registration, True, "initialization", 0.0))
+        self.stats.states = len(result.scans)
+
+    def _track(self, cloud: PointCloud, tic: float) -> None:
+        assert self._smoother is not None
+        smoother = self._smoother
+        ref = reference_time_ns(cloud)
+        prev = smoother.state(self._k)
+        if ref <= prev.t_ns:
+            self.stats.scans_dropped["not after the last state"] += 1
+            return
+        imu = self.imu.between(prev.t_ns, ref)
+        traj = self._strapdown.propagate(_nav(prev.t_ns, prev.T_L_B, prev.v_L), _bias(prev.bias), imu, ref)
+        motion = ClampedMotion(traj, prev.t_ns) if self.config.deskew == "imu" else None
+        points = deskew(cloud, self.ex.T_B_lidar, motion, ref)
+        increment = so3.inverse(prev.T_L_B) @ traj.pose_at(ref)
+        guess = self._T_reg_last @ increment
+        reg = self._frontend.register(points, ref, guess)
+        healthy, reason = self._healthy(reg)
+        pim = self._preint.preintegrate(imu.stamp_ns, imu.gyro_rad_s, imu.accel_m_s2, prev.t_ns, ref, prev.bias)
+        k = self._k + 1
+        between = None
+        if healthy:
+            between = (self._k, so3.inverse(self._T_reg_last) @ reg.T_L_B, self._lidar_cov(reg))
+            self._T_reg_last = reg.T_L_B
+        else:
+            self.stats.lidar_rejected += 1
+            self._T_reg_last = guess
+        smoother.add_keyframe(k, ref, pim, lidar_between=between)
+        self._k = k
+        self._update(smoother)
+        used, rejected, reasons = self._feed_gnss(smoother, ref)
+        loop = ""
+        state = smoother.state(k)
+        keyframe = healthy and self._is_keyframe(k, state.T_L_B, ref)
+        if keyframe:
+            self._loops.consider(k, ref, points, state.T_L_B)
+            loop = self._close_loop(smoother, k, points, state.T_L_B)
+        self._check_divergence(smoother, k)
+        self.stats.states += 1
+        record = self._record(ref, k, reg, healthy, reason, (time.perf_counter() - tic) * 1e3)
+        record.gnss_used, record.gnss_rejected, record.gnss_reasons, record.loop_closure = used, rejected, reasons, loop
+        record.keyframe = keyframe
+        self.records.append(record)
+
+    def _update(self, smoother: Smoother) -> None:
+        try:
+            smoother.update()
+        except PierlioError:
+            # The failed batch (and the state it added) is gone: continue from the last good state.
+            self.stats.smoother_errors += 1
+            latest = smoother.latest
+            self._k = latest if latest is not None else self._k
+            raise
+
+    def _healthy(self, reg: RegistrationResult) -> tuple[bool, str]:
+        h = self.config.health
+        if reg.first_scan:
+            return False, "empty map"
+        if reg.inlier_share < h.min_inlier_share:
+            return False, f"inlier share {reg.inlier_share:.2f}"
+        moved = float(np.linalg.norm(reg.correction[3:]))
+        if moved > h.max_correction_m:
+            return False, f"correction {moved:.2f} m"
+        return True, "ok"
+
+    def _lidar_cov(self, reg: RegistrationResult) -> FloatArray:
+        scale = self.config.health.lidar_sigma_scale
+        cov = np.asarray(reg.covariance, dtype=np.float64) * scale * scale
+        if reg.first_scan or not np.all(np.isfinite(cov)):
+            return np.diag([1e-2] * 3 + [1e-1] * 3)
+        return cov
+
+    def _feed_gnss(self, smoother: Smoother, ref: int) -> tuple[int, int, str]:
+        used = rejected = 0
+        reasons: Counter[str] = Counter()
+        while self._gnss and self._gnss[0].stamp_ns <= ref:
+            fix = self._gnss.popleft()
+            decision = smoother.add_gnss(self._k, fix)
+            if decision.used:
+                used += 1
+            else:
+                rejected += 1
+                reasons[decision.reason] += 1
+        if used or rejected:
+            self._update(smoother)
+        self.stats.gnss_used += used
+        self.stats.gnss_rejected.update(reasons)
+        return used, rejected, ";".join(f"{k}:{v}" for k, v in reasons.items())
+
+    def _is_keyframe(self, k: int, T: FloatArray, t_ns: int) -> bool:
+        if self._last_keyframe is None:
+            self._last_keyframe = (t_ns, T)
+            return True
+        t0, T0 = self._last_keyframe
+        rel = so3.inverse(T0) @ T
+        kp = self.config.keyframes
+        moved = np.linalg.norm(rel[:3, 3]) >= kp.distance_m
+        turned = np.degrees(np.linalg.norm(so3.log_so3(rel[:3, :3]))) >= kp.rotation_deg
+        if moved or turned or (t_ns - t0) / 1e9 >= kp.time_s:
+            self._last_keyframe = (t_ns, T)
+            self.stats.keyframes += 1
+            return True
+        return False
+
+    def _close_loop(self, smoother: Smoother, k: int, points_B: FloatArray, T: FloatArray) -> str:
+        found = self._loops.search(k, points_B, T, lambda: dict(zip(*self._keyed_poses(), strict=True)))
+        if found is None:
+            return ""
+        self.stats.loop_candidates += 1
+        i, T_i_k, cov = found
+        decision = smoother.add_loop(i, k, T_i_k, cov)
+        if not decision.used:
+            return f"{i} rejected ({decision.reason})"
+        self._update(smoother)
+        self.stats.loop_closures += 1
+        return f"{i} accepted"
+
+    def _check_divergence(self, smoother: Smoother, k: int) -> None:
+        state = smoother.state(k)
+        speed = float(np.linalg.norm(state.v_L))
+        if speed <= self.config.health.max_speed_m_s:
+            return
+        # Diverged: keep what was estimated so far, restart the smoother at the last registered pose with the
+        # velocity the LiDAR saw and the last bias, under loose priors. No re-initialization window is needed.
+        self.stats.recoveries += 1
+        keys, poses = self._keyed_poses()
+        self._finished += [(smoother.state(key).t_ns, pose) for key, pose in zip(keys, poses, strict=True)]
+        fresh = Smoother(self.config.fusion, self.ex.p_B_antenna)
+        fresh.initialize(k + 1, state.t_ns + 1, self._T_reg_last, np.zeros(3), state.bias)
+        fresh.update()
+        self._smoother, self._k = fresh, k + 1
+
+    def _keyed_poses(self) -> tuple[list[int], list[FloatArray]]:
+        if self._smoother is None:
+            return [], []
+        keys = self._smoother.keyframes()
+        return keys, [self._smoother.state(key).T_L_B for key in keys]
+
+    def _record(self, t_ns: int, k: int, reg: RegistrationResult, used: bool, reason: str, ms: float) -> ScanRecord:
+        d = reg.degeneracy
+        return ScanRecord(
+            t_s=t_ns / 1e9, state=k, keyframe=False, lidar_factor=used, reason=reason, points=reg.source_points,
+            correspondences=reg.correspondences, inlier_share=reg.inlier_share, mean_residual_m=reg.mean_residual_m,
+            degenerate=d.degenerate, min_eigenvalue=d.min_eigenvalue, condition_number=d.condition_number,
+            gnss_used=0, gnss_rejected=0, gnss_reasons="", loop_closure="", processing_ms=ms,
+        )  # fmt: skip
+
+
+def _nav(t_ns: int, T: FloatArray, v: FloatArray) -> NavState:
+    return NavState(int(t_ns), T[:3, :3], T[:3, 3], np.asarray(v, dtype=np.float64))
+
+
+def _bias(b: FusionBias) -> ImuBias:
+    return ImuBias(b.gyro_rad_s, b.accel_m_s2)

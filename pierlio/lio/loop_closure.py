@@ -1,0 +1,95 @@
+"""Map keyframes and loop closure: a place seen again after a while is registered against what was seen there.
+
+Keyframe clouds are stored voxelized in their base frame; a candidate is an old keyframe within
+``search_radius_m`` of the current pose and at least ``min_time_gap_s`` older. The current keyframe is
+registered (kiss-icp's ICP, from the current estimate) against a submap of the candidate and its neighbours
+placed at their optimized poses; it is accepted when most of its points land on that submap and the
+correction is plausible. The same store gives the output map with the final poses.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from kiss_icp.mapping import VoxelHashMap
+from kiss_icp.registration import Registration
+from kiss_icp.voxelization import voxel_down_sample
+from scipy.spatial import cKDTree
+
+from pierlio.lio import so3
+from pierlio.lio.config import KeyframeParams, LoopParams
+from pierlio.lio.registration import FrontendParams
+
+FloatArray = np.ndarray
+
+
+@dataclass(frozen=True)
+class StoredKeyframe:
+    k: int
+    t_ns: int
+    points_B: FloatArray
+
+
+class LoopCloser:
+    def __init__(self, params: LoopParams, keyframes: KeyframeParams, frontend: FrontendParams) -> None:
+        self.params, self.kf, self.frontend = params, keyframes, frontend
+        self.stored: list[StoredKeyframe] = []
+        self._icp = Registration(100, 1e-4, frontend.max_threads)
+        self._since_search = 0
+
+    def consider(self, k: int, t_ns: int, points_B: FloatArray, T_L_B: FloatArray) -> None:
+        """Store a keyframe's cloud (voxelized for memory; the map and loop registration need no more)."""
+        del T_L_B  # the pose is always read back from the smoother: it changes as the graph learns
+        cloud = voxel_down_sample(np.asarray(points_B, dtype=np.float64), self.kf.map_voxel_m)
+        self.stored.append(StoredKeyframe(k, t_ns, np.asarray(cloud, dtype=np.float64)))
+
+    def search(
+        self, k: int, points_B: FloatArray, T_L_B: FloatArray, poses_of: Callable[[], dict[int, FloatArray]]
+    ) -> tuple[int, FloatArray, FloatArray] | None:
+        """(i, T_i_k, cov6) of a verified loop from keyframe k, or None; ``poses_of`` gives the current
+        estimate of every keyframe (asked only when a search is due: it costs a smoother query per keyframe)."""
+        p = self.params
+        self._since_search += 1
+        if not p.enabled or self._since_search < p.every_n_keyframes or not self.stored:
+            return None
+        poses = poses_of()
+        now_ns = self.stored[-1].t_ns
+        old = [s for s in self.stored if s.k in poses and (now_ns - s.t_ns) / 1e9 >= p.min_time_gap_s]
+        if not old:
+            return None
+        distances = [float(np.linalg.norm(poses[s.k][:3, 3] - T_L_B[:3, 3])) for s in old]
+        best = int(np.argmin(distances))
+        if distances[best] > p.search_radius_m:
+            return None
+        self._since_search = 0
+        candidate = old[best]
+        index = next(n for n, s in enumerate(self.stored) if s.k == candidate.k)
+        lo, hi = max(0, index - p.submap_keyframes), min(len(self.stored), index + p.submap_keyframes + 1)
+        neighbours = [s for s in self.stored[lo:hi] if s.k in poses and (now_ns - s.t_ns) / 1e9 >= p.min_time_gap_s]
+        submap = np.vstack([_apply(poses[s.k], s.points_B) for s in neighbours])
+        source = np.asarray(voxel_down_sample(np.asarray(points_B, dtype=np.float64), self.kf.map_voxel_m * 2))
+        voxel_map = VoxelHashMap(self.kf.map_voxel_m * 2, 1e9, 20)
+        voxel_map.add_points(submap)
+        T = np.asarray(self._icp.align_points_to_map(source, voxel_map, T_L_B, 1.0, 0.3), dtype=np.float64)
+        correction = so3.inverse(T_L_B) @ T
+        if float(np.linalg.norm(correction[:3, 3])) > p.max_correction_m:
+            return None
+        distance, _ = cKDTree(submap).query(_apply(T, source), distance_upper_bound=0.3)
+        if float(np.mean(np.isfinite(distance))) < p.min_inlier_share:
+            return None
+        T_i_k = so3.inverse(poses[candidate.k]) @ T
+        sigma_rot, sigma_pos = 0.005 * p.sigma_scale, 0.03 * p.sigma_scale
+        return candidate.k, T_i_k, np.diag([sigma_rot**2] * 3 + [sigma_pos**2] * 3)
+
+    def map_points(self, poses: dict[int, FloatArray]) -> FloatArray:
+        """Every stored keyframe at its final pose, voxelized once more."""
+        clouds = [_apply(poses[s.k], s.points_B) for s in self.stored if s.k in poses]
+        if not clouds:
+            return np.zeros((0, 3))
+        return np.asarray(voxel_down_sample(np.vstack(clouds), self.kf.map_voxel_m), dtype=np.float64)
+
+
+def _apply(T: FloatArray, points: FloatArray) -> FloatArray:
+    return np.asarray(points @ T[:3, :3].T + T[:3, 3], dtype=np.float64)

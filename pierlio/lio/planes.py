@@ -1,0 +1,140 @@
+"""Point-to-plane correspondences between a registered scan and the local map.
+
+For each scan point p (in B) placed at T_L_B, the map's k nearest points give a local plane by PCA (normal
+n, centroid c); the residual is n_L . (T_L_B p - c). Under a right perturbation T_L_B Exp(xi), xi = [omega, t]
+in the gtsam Pose3 tangent order (rotation first, body frame), it changes by J = [(p x n_B)^T, n_B^T] with
+n_B = R_L_B^T n_L. The planes are fitted once per scan and kept while the pose is refined by centimetres
+(``PlaneMatches.at``): re-querying the map per iteration would cost more than the refinement itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from pydantic import Field
+from scipy.spatial import cKDTree
+
+from pierlio.core.model import StrictModel
+from pierlio.lio import so3
+
+FloatArray = npt.NDArray[np.float64]
+
+_MIN_SPREAD_RATIO = 2.0  # a patch's in-plane spread (sqrt of its middle eigenvalue) over its thickness
+_MIN_SPREAD_M = 1e-3  # and at least this: a cluster of repeated points has no plane
+
+
+class PlaneParams(StrictModel):
+    neighbours: int = Field(6, ge=4, le=32)
+    max_neighbour_distance_m: float = Field(1.5, gt=0.0)  # the k-th neighbour farther: no plane here
+    max_plane_rms_m: float = Field(0.05, gt=0.0)  # the patch's thickness (sqrt of its smallest eigenvalue)
+    point_sigma_m: float = Field(0.03, gt=0.0)  # 1-sigma point-to-plane residual of a good match
+
+
+@dataclass(frozen=True, slots=True)
+class PlaneMatches:
+    """The scan points that found a plane in the map, evaluated at one pose."""
+
+    points_B: FloatArray  # (m, 3)
+    centroid_L: FloatArray  # (m, 3) of the plane's map points
+    normal_L: FloatArray  # (m, 3) unit
+    R_L_B: FloatArray  # (3, 3) the attitude the residuals are evaluated at
+    residual_m: FloatArray  # (m,) signed point-to-plane distance
+    weight: FloatArray  # (m,) robust weight in [0, 1]
+    queried: int  # how many points looked for a plane
+
+    def __len__(self) -> int:
+        return int(self.residual_m.shape[0])
+
+    @staticmethod
+    def none(queried: int) -> PlaneMatches:
+        """No point found a plane (an empty map, an empty scan)."""
+        empty = np.zeros((0, 3))
+        return PlaneMatches(empty, empty, empty, np.eye(3), np.zeros(0), np.zeros(0), queried)
+
+    @property
+    def normals_B(self) -> FloatArray:
+        return np.asarray(self.normal_L @ self.R_L_B, dtype=np.float64)
+
+    def jacobian(self) -> FloatArray:
+        """(m, 6) d residual / d xi, xi = [omega, t] right-perturbing T_L_B."""
+        n_B = self.normals_B
+        return np.hstack([so3.cross(self.points_B, n_B), n_B])
+
+    def at(self, T_L_B: FloatArray, point_sigma_m: float) -> PlaneMatches:
+        """The same point-plane pairs with residuals and weights at another pose."""
+        q_L = self.points_B @ T_L_B[:3, :3].T + T_L_B[:3, 3]
+        residual = np.einsum("ij,ij->i", q_L - self.centroid_L, self.normal_L)
+        return PlaneMatches(
+            self.points_B, self.centroid_L, self.normal_L, T_L_B[:3, :3].copy(), residual,
+            robust_weight(residual, point_sigma_m), self.queried,
+        )  # fmt: skip
+
+    @property
+    def lever_m(self) -> float:
+        """Median distance of the matched points from B's origin: the length that turns radians into metres
+        (the median, not the RMS: a few far returns should not decide what a typical lever is)."""
+        if len(self) == 0:
+            return 1.0
+        return max(float(np.median(np.linalg.norm(self.points_B, axis=1))), 1.0)
+
+
+def match_planes(
+    points_B: FloatArray, T_L_B: FloatArray, tree: cKDTree, map_points: FloatArray, max_distance_m: float,
+    params: PlaneParams,
+) -> PlaneMatches:  # fmt: skip
+    """Fit a plane to the map's neighbours of each point placed at T_L_B; keep those that found one
+    (the nearest neighbour within ``max_distance_m``, all k within ``max_neighbour_distance_m``, thin)."""
+    k = min(params.neighbours, map_points.shape[0])
+    if k < 3 or points_B.shape[0] == 0:
+        return PlaneMatches.none(points_B.shape[0])
+    q_L = points_B @ T_L_B[:3, :3].T + T_L_B[:3, 3]
+    dist, idx = tree.query(q_L, k=k, distance_upper_bound=params.max_neighbour_distance_m, workers=1)
+    ok = np.isfinite(dist[:, -1]) & (dist[:, 0] <= max_distance_m)
+    nb = map_points[idx[ok]]  # (m, k, 3)
+    centroid = nb.mean(axis=1)
+    centred = nb - centroid[:, None, :]
+    lam_min, lam_mid, normal = smallest_eigen(np.matmul(centred.transpose(0, 2, 1), centred) / k)
+    # A plane: thin, and spread in two directions (a patch along a thin rail or edge has no normal).
+    plane = (np.sqrt(lam_min) <= params.max_plane_rms_m) & (lam_mid >= _MIN_SPREAD_RATIO**2 * lam_min)
+    plane &= lam_mid >= _MIN_SPREAD_M**2
+    matched = PlaneMatches(
+        points_B[ok][plane], centroid[plane], normal[plane], T_L_B[:3, :3].copy(), np.zeros(0), np.zeros(0),
+        points_B.shape[0],
+    )  # fmt: skip
+    return matched.at(T_L_B, params.point_sigma_m)
+
+
+def smallest_eigen(C: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(smallest eigenvalue, middle eigenvalue, unit eigenvector of the smallest) of symmetric 3x3 matrices
+    (m, 3, 3), in closed form: batched LAPACK spends microseconds per matrix, and a scan has hundreds.
+
+    Eigenvalues by the trigonometric solution of the characteristic cubic; the eigenvector as the largest
+    cross product of two rows of C - lambda_min I (those rows span the other two eigenvectors). Accurate
+    when lambda_min is separated from lambda_mid, which the plane test requires anyway."""
+    a00, a11, a22 = C[:, 0, 0], C[:, 1, 1], C[:, 2, 2]
+    a01, a02, a12 = C[:, 0, 1], C[:, 0, 2], C[:, 1, 2]
+    q = (a00 + a11 + a22) / 3.0
+    p1 = a01 * a01 + a02 * a02 + a12 * a12
+    d0, d1, d2 = a00 - q, a11 - q, a22 - q
+    p = np.sqrt(np.maximum((d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1) / 6.0, 0.0))
+    det = d0 * (d1 * d2 - a12 * a12) - a01 * (a01 * d2 - a12 * a02) + a02 * (a01 * a12 - d1 * a02)
+    spread = p > 1e-12  # else all three eigenvalues equal q (a point cluster): any phi will do
+    ps = np.where(spread, p, 1.0)
+    phi = np.arccos(np.clip(np.where(spread, det / (2.0 * ps**3), 0.0), -1.0, 1.0)) / 3.0
+    lam_max = q + 2.0 * p * np.cos(phi)
+    lam_min = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    lam_mid = 3.0 * q - lam_max - lam_min
+    M = C - lam_min[:, None, None] * np.eye(3)
+    crosses = np.stack([so3.cross(M[:, 0], M[:, 1]), so3.cross(M[:, 0], M[:, 2]), so3.cross(M[:, 1], M[:, 2])])
+    norms = np.sqrt(np.einsum("cmi,cmi->cm", crosses, crosses))  # (3, m)
+    best = np.argmax(norms, axis=0)
+    rows = np.arange(C.shape[0])
+    normal = crosses[best, rows] / np.maximum(norms[best, rows], 1e-300)[:, None]
+    return np.maximum(lam_min, 0.0), lam_mid, np.asarray(normal, dtype=np.float64)
+
+
+def robust_weight(residual_m: FloatArray, scale_m: float) -> FloatArray:
+    """Geman-McClure: 1 at zero, 1/4 at one scale, ~0 for a far outlier."""
+    return np.asarray(1.0 / (1.0 + (residual_m / scale_m) ** 2) ** 2, dtype=np.float64)

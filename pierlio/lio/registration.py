@@ -1,0 +1,196 @@
+"""Scan-to-map registration: kiss-icp's pieces driven by the IMU-predicted pose, with degeneracy-aware output.
+
+Per scan (points already deskewed into B at the scan's reference instant):
+1. two voxel levels as kiss-icp does: the scan at half a voxel (what the map gets) and, from it, at 1.5
+   voxels (what ICP registers);
+2. kiss-icp's point-to-point ICP against the local voxel map, starting from the predicted pose, with its
+   adaptive threshold (3 sigma correspondence gate, sigma the robust kernel);
+3. the adaptive threshold fed with the deviation between prediction and result, as kiss-icp does;
+4. point-to-plane matches against the map: the information matrix and the degeneracy report; optionally
+   a Gauss-Newton point-to-plane refinement confined to the well-constrained directions, the degenerate
+   ones kept at the prediction (point-to-point ICP on planes drags along-wall motion toward zero);
+5. the map updated with the registered scan.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+from kiss_icp.config import KISSConfig
+from kiss_icp.config.config import AdaptiveThresholdConfig, DataConfig
+from kiss_icp.registration import Registration
+from kiss_icp.threshold import AdaptiveThreshold
+from kiss_icp.voxelization import voxel_down_sample
+from pydantic import Field, model_validator
+
+from pierlio.core.errors import NavError
+from pierlio.core.model import StrictModel
+from pierlio.lio import degeneracy as dg
+from pierlio.lio import so3
+from pierlio.lio.local_map import LocalMap
+from pierlio.lio.planes import PlaneMatches, match_planes
+
+FloatArray = npt.NDArray[np.float64]
+
+_MIN_SOURCE_POINTS = 30  # fewer after voxelization: nothing to register against
+
+
+class FrontendParams(StrictModel):
+    """The LiDAR front end's settings (ranges from the sensor; voxel and map sizes in L)."""
+
+    min_range_m: float = Field(1.0, ge=0.0)  # the boat's own mast, antenna and crew
+    max_range_m: float = Field(60.0, gt=0.0)
+    voxel_size_m: float = Field(1.0, gt=0.0, le=5.0)
+    max_points_per_voxel: int = Field(20, ge=1, le=100)
+    map_max_distance_m: float | None = Field(None, gt=0.0)  # None: max_range_m
+    max_iterations: int = Field(500, ge=1)
+    convergence_criterion: float = Field(1e-4, gt=0.0)
+    max_threads: int = Field(0, ge=0)  # 0: every core
+    initial_threshold_m: float = Field(2.0, gt=0.0)
+    min_motion_threshold_m: float = Field(0.1, ge=0.0)
+    refine: bool = True
+    refine_iterations: int = Field(2, ge=1, le=20)
+    tree_refresh_scans: int = Field(1, ge=1, le=20)  # how often the plane-fitting KD-tree is rebuilt
+    degeneracy: dg.DegeneracyParams = dg.DegeneracyParams()
+
+    @model_validator(mode="after")
+    def _ranges(self) -> FrontendParams:
+        if self.max_range_m <= self.min_range_m:
+            raise ValueError(f"max_range_m ({self.max_range_m}) must exceed min_range_m ({self.min_range_m})")
+        return self
+
+    @property
+    def map_distance_m(self) -> float:
+        return self.map_max_distance_m if self.map_max_distance_m is not None else self.max_range_m
+
+
+@dataclass(frozen=True)
+class RegistrationResult:
+    """One scan's registration: the pose, how well it fits, and how well it constrains each direction.
+
+    ``information`` and ``covariance`` are 6x6 in the gtsam Pose3 tangent order [rotation, translation],
+    body frame (a right perturbation of T_L_B). ``first_scan``: the map was empty, the pose is the guess
+    and the information zero.
+    """
+
+    stamp_ns: int
+    T_L_B: FloatArray
+    T_L_B_guess: FloatArray
+    correspondences: int  # point-to-plane matches
+    source_points: int  # points ICP registered
+    inlier_share: float  # matches with |residual| < 3 sigma, per source point
+    mean_residual_m: float  # mean |point-to-plane residual| of those inliers
+    threshold_m: float  # the adaptive threshold sigma used by ICP
+    covariance: FloatArray
+    degeneracy: dg.DegeneracyReport
+    first_scan: bool = False
+    timing_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def information(self) -> FloatArray:
+        return self.degeneracy.information
+
+    @property
+    def correction(self) -> FloatArray:
+        """(6,) Log(guess^-1 result): how far registration moved the prediction, [rotation, translation]."""
+        return so3.log_se3(so3.inverse(self.T_L_B_guess) @ self.T_L_B)
+
+
+class ScanToMap:
+    """The registration state: the local map, the ICP and the adaptive threshold."""
+
+    def __init__(self, params: FrontendParams) -> None:
+        self.params = params
+        self.local_map = LocalMap(
+            params.voxel_size_m, params.map_distance_m, params.max_points_per_voxel, params.tree_refresh_scans
+        )
+        self._icp = Registration(params.max_iterations, params.convergence_criterion, params.max_threads)
+        kiss = KISSConfig(
+            data=DataConfig(max_range=params.max_range_m, min_range=params.min_range_m),
+            adaptive_threshold=AdaptiveThresholdConfig(
+                initial_threshold=params.initial_threshold_m, min_motion_th=params.min_motion_threshold_m
+            ),
+        )
+        self._threshold = AdaptiveThreshold(kiss)
+
+    def register(self, points_B: FloatArray, stamp_ns: int, T_L_B_guess: FloatArray) -> RegistrationResult:
+        """Register a deskewed scan (points in B at ``stamp_ns``) starting from the predicted pose."""
+        timing: dict[str, float] = {}
+        tic = time.perf_counter()
+        points = np.asarray(points_B, dtype=np.float64).reshape(-1, 3)
+        frame, source = self.voxelize(points[np.isfinite(points).all(axis=1)])  # a NaN would poison ICP
+        timing["voxelize"] = _ms(tic)
+        guess = np.asarray(T_L_B_guess, dtype=np.float64)
+        if self.local_map.empty():
+            return self._first(frame, source, stamp_ns, guess, timing)
+        if source.shape[0] < _MIN_SOURCE_POINTS:
+            raise NavError(f"scan at {stamp_ns} ns: {source.shape[0]} points after voxelization, too few to register")
+        tic = time.perf_counter()
+        sigma = float(self._threshold.get_threshold())
+        T = np.asarray(self._icp.align_points_to_map(source, self.local_map.voxel_map, guess, 3 * sigma, sigma))
+        self._threshold.update_model_deviation(so3.inverse(guess) @ T)
+        timing["icp"] = _ms(tic)
+        tic = time.perf_counter()
+        T, matches, report = self._constrain(source, T, guess, 3 * sigma)
+        timing["information"] = _ms(tic)
+        tic = time.perf_counter()
+        self.local_map.update(frame, T)
+        timing["map_update"] = _ms(tic)
+        return self._result(stamp_ns, T, guess, matches, report, sigma, source.shape[0], timing)
+
+    def voxelize(self, points_B: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(the scan at half a voxel for the map, the scan at 1.5 voxels for ICP), as kiss-icp does."""
+        v = self.params.voxel_size_m
+        frame = np.asarray(voxel_down_sample(points_B, 0.5 * v), dtype=np.float64).reshape(-1, 3)
+        source = np.asarray(voxel_down_sample(frame, 1.5 * v), dtype=np.float64).reshape(-1, 3)
+        return frame, source
+
+    def _constrain(
+        self, source: FloatArray, T: FloatArray, guess: FloatArray, gate_m: float
+    ) -> tuple[FloatArray, PlaneMatches, dg.DegeneracyReport]:
+        """Point-to-plane matches and their information at the final pose (after the optional refinement)."""
+        p = self.params.degeneracy
+        sigma = p.planes.point_sigma_m
+        tree, indexed = self.local_map.plane_index()
+        matches = match_planes(source, T, tree, indexed, gate_m, p.planes)
+        report = dg.analyse(matches, p)
+        if not self.params.refine or len(matches) < _MIN_SOURCE_POINTS:
+            return T, matches, report
+        T = dg.keep_prior_along(report, T, guess)
+        for _ in range(self.params.refine_iterations):
+            T = T @ so3.exp_se3(dg.subspace_step(matches.at(T, sigma), report))
+        matches = matches.at(T, sigma)
+        return T, matches, dg.analyse(matches, p)
+
+    def _first(
+        self, frame: FloatArray, source: FloatArray, stamp_ns: int, guess: FloatArray, timing: dict[str, float]
+    ) -> RegistrationResult:
+        tic = time.perf_counter()
+        self.local_map.update(frame, guess)
+        timing["map_update"] = _ms(tic)
+        p = self.params.degeneracy
+        report = dg.analyse(PlaneMatches.none(source.shape[0]), p)
+        sigma = float(self._threshold.get_threshold())
+        return RegistrationResult(
+            stamp_ns, guess, guess, 0, source.shape[0], 0.0, float("nan"), sigma, dg.covariance(report, p), report,
+            first_scan=True, timing_ms=timing,
+        )  # fmt: skip
+
+    def _result(
+        self, stamp_ns: int, T: FloatArray, guess: FloatArray, matches: PlaneMatches, report: dg.DegeneracyReport,
+        sigma: float, n_source: int, timing: dict[str, float],
+    ) -> RegistrationResult:  # fmt: skip
+        inlier = np.abs(matches.residual_m) < 3 * self.params.degeneracy.planes.point_sigma_m
+        share = float(np.sum(inlier)) / max(n_source, 1)
+        mean_residual = float(np.mean(np.abs(matches.residual_m[inlier]))) if inlier.any() else float("nan")
+        cov = dg.covariance(report, self.params.degeneracy)
+        return RegistrationResult(
+            stamp_ns, T, guess, len(matches), n_source, share, mean_residual, sigma, cov, report, timing_ms=timing
+        )
+
+
+def _ms(tic: float) -> float:
+    return (time.perf_counter() - tic) * 1e3

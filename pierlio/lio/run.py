@@ -1,0 +1,137 @@
+"""The estimator over a whole recording: one function from a source to a result (the library API of `run`)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from pierlio.core.errors import RecordingError
+from pierlio.drivers.types import GnssFix, ImuSample, OdometrySample, PointCloud
+from pierlio.lio.config import EstimatorConfig
+from pierlio.lio.estimator import Estimator, EstimatorStats, Extrinsics, ScanRecord
+from pierlio.recordings.recording import Recording
+from pierlio.recordings.tf import tf_from_msg
+
+FloatArray = np.ndarray
+
+
+@dataclass(frozen=True)
+class FrameNames:
+    base: str = "base_link"
+    lidar: str = "velodyne"
+    imu: str = "imu_link"
+    gnss: str = "gnss_link"
+
+
+@dataclass
+class RunResult:
+    """Everything `pierlio run` writes, in memory."""
+
+    stamps_ns: np.ndarray
+    T_L_B: np.ndarray
+    imu_stamps_ns: np.ndarray
+    imu_T_L_B: np.ndarray
+    map_points: FloatArray
+    records: list[ScanRecord]
+    stats: EstimatorStats
+    extrinsics: Extrinsics
+    duration_s: float
+    wall_s: float
+    truth_stamps_ns: np.ndarray
+    truth_T: np.ndarray
+    T_ENU_L: FloatArray | None
+    datum: object
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.duration_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+def extrinsics_from_recording(recording: Recording, frames: FrameNames = FrameNames()) -> Extrinsics:
+    """Sensor mounts from the bag's /tf_static (base -> sensor), identity for what it does not hold."""
+    found: dict[str, FloatArray] = {}
+    try:
+        for raw in recording.messages(["/tf_static"]):
+            for tf in tf_from_msg(recording.decode(raw)):
+                if tf.parent == frames.base:
+                    found[tf.child] = tf.T_parent_child
+    except RecordingError:
+        found = {}
+    eye = np.eye(4)
+    lidar, imu, gnss = (found.get(name) for name in (frames.lidar, frames.imu, frames.gnss))
+    source = "/tf_static" if found else "identity (no /tf_static with base_link -> sensors)"
+    return Extrinsics(
+        T_B_lidar=eye if lidar is None else lidar,
+        T_B_imu=eye if imu is None else imu,
+        p_B_antenna=np.zeros(3) if gnss is None else gnss[:3, 3],
+        source=source,
+    )
+
+
+def run_estimator(
+    recording: Recording,
+    config: EstimatorConfig,
+    extrinsics: Extrinsics | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> RunResult:
+    """Feed every measurement of ``recording`` to a fresh estimator in arrival order."""
+    ex = extrinsics if extrinsics is not None else extrinsics_from_recording(recording)
+    estimator = Estimator(config, ex)
+    truth_t: list[int] = []
+    truth_T: list[FloatArray] = []
+    first = last = None
+    total = _duration_hint(recording)
+    tic = time.perf_counter()
+    for item in recording.measurements():
+        record = item.record
+        first = item.log_ns if first is None else first
+        last = item.log_ns
+        if isinstance(record, ImuSample):
+            estimator.add_imu(record)
+        elif isinstance(record, PointCloud):
+            estimator.add_scan(record)
+            if progress is not None and total:
+                progress(min(1.0, (item.log_ns - first) / total))
+        elif isinstance(record, GnssFix):
+            estimator.add_gnss(record)
+        elif isinstance(record, OdometrySample):
+            truth_t.append(record.stamp_ns)
+            truth_T.append(_pose(record))
+    estimator.finish()
+    wall = time.perf_counter() - tic
+    stamps, poses = estimator.trajectory()
+    imu_stamps, imu_poses = estimator.imu_rate_trajectory()
+    return RunResult(
+        stamps_ns=stamps,
+        T_L_B=poses,
+        imu_stamps_ns=imu_stamps,
+        imu_T_L_B=imu_poses,
+        map_points=estimator.map_points(),
+        records=estimator.records,
+        stats=estimator.stats,
+        extrinsics=ex,
+        duration_s=((last or 0) - (first or 0)) / 1e9,
+        wall_s=wall,
+        truth_stamps_ns=np.array(truth_t, dtype=np.int64),
+        truth_T=np.array(truth_T).reshape(-1, 4, 4),
+        T_ENU_L=estimator.T_ENU_L(),
+        datum=estimator.datum(),
+    )
+
+
+def _duration_hint(recording: Recording) -> int:
+    del recording
+    return 0
+
+
+def _pose(sample: OdometrySample) -> FloatArray:
+    from scipy.spatial.transform import Rotation
+
+    w, x, y, z = sample.quat_wxyz
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix()
+    T[:3, 3] = sample.position_m
+    return T

@@ -1,0 +1,149 @@
+"""Vectorized rotation and rigid-motion helpers (rotation vectors, SO(3)/SE(3) exponentials and logarithms).
+
+Rotation vectors are axis * angle in radians. The se(3) tangent order is the gtsam Pose3 one: rotation first,
+then translation, ``xi = [omega, rho]``, with ``Exp(xi) = [[Exp(omega), V(omega) rho], [0, 1]]``. Rotating
+many vectors by their own rotation vector is done without building (n, 3, 3) matrices: a sweep has 30k points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+
+_SMALL_ANGLE_RAD = 1e-6  # below this the logarithm's series is exact to double precision
+_SERIES_MAX_ANGLE_RAD = 0.05  # the sin/cos series to t^4 is exact to 3e-12 below this
+
+
+def _sin_coefficients(theta2: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """sin(t)/t and (1 - cos t)/t^2 from t^2: a short series when every angle is small (the per-point case:
+    a point's rotation from its IMU knot is a milliradian), sinc otherwise; both exact at zero."""
+    if theta2.size == 0 or float(np.max(theta2)) < _SERIES_MAX_ANGLE_RAD**2:
+        return 1.0 - theta2 / 6.0 * (1.0 - theta2 / 20.0), 0.5 - theta2 / 24.0 * (1.0 - theta2 / 30.0)
+    theta = np.sqrt(theta2)
+    half = np.sinc(theta / (2 * np.pi))  # sin(t/2) / (t/2)
+    return np.sinc(theta / np.pi), 0.5 * half * half
+
+
+def _coefficients(theta: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """sin(t)/t, (1 - cos t)/t^2, (t - sin t)/t^3, the last by its Taylor series near zero."""
+    a, b = _sin_coefficients(theta * theta)
+    small = theta < 1e-3
+    t = np.where(small, 1.0, theta)
+    c = np.where(small, 1.0 / 6.0 - theta * theta / 120.0, (t - np.sin(t)) / (t * t * t))
+    return a, b, c
+
+
+def _norm2(v: FloatArray) -> FloatArray:
+    return np.asarray(np.einsum("...i,...i->...", v, v), dtype=np.float64)
+
+
+def cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Row-wise a x b for (n, 3) arrays (cheaper than np.cross on many short rows)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def rotate(rotvec: FloatArray, vectors: FloatArray) -> FloatArray:
+    """(n, 3) each row of ``vectors`` rotated by its own rotation vector (Rodrigues, no matrices)."""
+    a, b = _sin_coefficients(_norm2(rotvec))
+    wxv = cross(rotvec, vectors)
+    return np.asarray(vectors + a[..., None] * wxv + b[..., None] * cross(rotvec, wxv), dtype=np.float64)
+
+
+def exp_so3(rotvec: FloatArray) -> FloatArray:
+    """(..., 3, 3) rotation matrices of rotation vectors (..., 3)."""
+    rotvec = np.asarray(rotvec, dtype=np.float64)
+    a, b = _sin_coefficients(_norm2(rotvec))
+    K = skew(rotvec)
+    eye = np.broadcast_to(np.eye(3), K.shape)
+    return np.asarray(eye + a[..., None, None] * K + b[..., None, None] * (K @ K), dtype=np.float64)
+
+
+def log_so3(R: FloatArray) -> FloatArray:
+    """(3,) the rotation vector of one rotation matrix (robust near 0 and pi)."""
+    cos_theta = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    theta = float(np.arccos(cos_theta))
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if theta < _SMALL_ANGLE_RAD:
+        return np.asarray(0.5 * w, dtype=np.float64)
+    if np.pi - theta < 1e-4:
+        # Near pi the antisymmetric part vanishes: take the axis from the symmetric part instead.
+        B = (R + np.eye(3)) / 2.0
+        axis = B[int(np.argmax(np.diag(B)))]
+        axis = axis / np.linalg.norm(axis)
+        if np.dot(axis, w) < 0.0:
+            axis = -axis
+        return np.asarray(theta * axis, dtype=np.float64)
+    return np.asarray(theta / (2.0 * np.sin(theta)) * w, dtype=np.float64)
+
+
+def matvec(M: FloatArray, v: FloatArray) -> FloatArray:
+    """(n, 3) M_i @ v_i for stacks (n, 3, 3) and (n, 3), column by column (batched matmul of 3x3 is slow)."""
+    return np.asarray(M[:, :, 0] * v[:, 0:1] + M[:, :, 1] * v[:, 1:2] + M[:, :, 2] * v[:, 2:3], dtype=np.float64)
+
+
+def skew(v: FloatArray) -> FloatArray:
+    """(..., 3, 3) the cross-product matrices of vectors (..., 3)."""
+    v = np.asarray(v, dtype=np.float64)
+    zero = np.zeros(v.shape[:-1])
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    rows = [zero, -z, y, z, zero, -x, -y, x, zero]
+    return np.stack(rows, axis=-1).reshape(*v.shape[:-1], 3, 3)
+
+
+def exp_se3_apply(xi: FloatArray, points: FloatArray) -> FloatArray:
+    """(n, 3) each point moved by its own twist Exp(xi_i) (xi (n, 6) = [omega, rho]), without matrices."""
+    omega, rho = xi[:, :3], xi[:, 3:]
+    _, b, c = _coefficients(np.sqrt(_norm2(omega)))
+    wxr = cross(omega, rho)
+    translation = rho + b[:, None] * wxr + c[:, None] * cross(omega, wxr)  # V(omega) rho
+    return rotate(omega, points) + translation
+
+
+def exp_se3(xi: FloatArray) -> FloatArray:
+    """(4, 4) the rigid transform Exp(xi) of one twist (6,) = [omega, rho]."""
+    omega, rho = np.asarray(xi[:3], dtype=np.float64), np.asarray(xi[3:], dtype=np.float64)
+    theta = np.array([np.linalg.norm(omega)])
+    _, b, c = _coefficients(theta)
+    K = skew(omega)
+    T = np.eye(4)
+    T[:3, :3] = exp_so3(omega)
+    T[:3, 3] = (np.eye(3) + b[0] * K + c[0] * (K @ K)) @ rho
+    return T
+
+
+def log_se3(T: FloatArray) -> FloatArray:
+    """(6,) the twist [omega, rho] with Exp(xi) = T."""
+    omega = log_so3(T[:3, :3])
+    theta = np.array([np.linalg.norm(omega)])
+    _, b, c = _coefficients(theta)
+    K = skew(omega)
+    V = np.eye(3) + b[0] * K + c[0] * (K @ K)
+    return np.concatenate([omega, np.linalg.solve(V, T[:3, 3])])
+
+
+def inverse(T: FloatArray) -> FloatArray:
+    """(4, 4) the inverse of a rigid transform (transpose, not a general matrix inverse)."""
+    out = np.eye(4)
+    out[:3, :3] = T[:3, :3].T
+    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return out
+
+
+def transform(R: FloatArray, p: FloatArray) -> FloatArray:
+    """(4, 4) from a rotation (3, 3) and a translation (3,)."""
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = p
+    return T
+
+
+def project_to_so3(R: FloatArray) -> FloatArray:
+    """The nearest rotation matrix (SVD), to remove rounding drift after many products."""
+    U, _, Vt = np.linalg.svd(R)
+    D = np.eye(3)
+    D[2, 2] = np.sign(np.linalg.det(U @ Vt))
+    return np.asarray(U @ D @ Vt, dtype=np.float64)

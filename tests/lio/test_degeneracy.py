@@ -1,0 +1,145 @@
+"""Degeneracy from point-to-plane correspondences: a long wall is weak along itself, a closed corner is not,
+the pier under the deck is well conditioned, and the subspace refinement keeps the prior along the wall."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from pierlio.lio import degeneracy as dg
+from pierlio.lio import so3
+from pierlio.lio.deskew import crop, deskew, reference_time_ns
+from pierlio.lio.planes import match_planes, smallest_eigen
+from pierlio.lio.propagation import ImuBias, Strapdown
+from pierlio.lio.registration import FrontendParams, ScanToMap
+from tests.lio.scenes import pose, scan_at, scene_points
+from tests.lio.simdata import SECOND_NS, pier_run
+
+PARAMS = dg.DegeneracyParams()
+
+
+def _report(end_wall: bool, seed: int = 0) -> tuple[dg.DegeneracyReport, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    T = pose(0.5, 0.3, 0.2, 3.0, -2.0, 20.0)
+    map_points = scene_points(rng, 200_000, end_wall)
+    map_points = map_points[np.linalg.norm(map_points - T[:3, 3], axis=1) < 30.0]
+    scan = scan_at(rng, T, end_wall, n=3_000)
+    matches = match_planes(scan, T, cKDTree(map_points), map_points, 0.5, PARAMS.planes)
+    assert len(matches) > 0.9 * scan.shape[0]
+    assert np.sqrt(np.mean(matches.residual_m**2)) < 0.02
+    report = dg.analyse(matches, PARAMS)
+    print(f"wall (end wall {end_wall}): localizability {np.round(report.localizability, 1)}")
+    return report, T
+
+
+def test_the_closed_form_plane_fit_matches_lapack() -> None:
+    rng = np.random.default_rng(3)
+    patches = rng.normal(size=(500, 6, 3)) * np.array([0.5, 0.2, 0.01])  # thin patches, random orientation
+    patches = np.einsum("nij,nkj->nki", np.linalg.qr(rng.normal(size=(500, 3, 3)))[0], patches)
+    centred = patches - patches.mean(axis=1, keepdims=True)
+    C = np.einsum("nki,nkj->nij", centred, centred) / 6
+    lam_min, lam_mid, normal = smallest_eigen(C)
+    evals, evecs = np.linalg.eigh(C)
+    np.testing.assert_allclose(lam_min, evals[:, 0], atol=1e-12)
+    np.testing.assert_allclose(lam_mid, evals[:, 1], atol=1e-12)
+    np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", normal, evecs[:, :, 0])), 1.0, atol=1e-9)
+    # Exact planes and repeated points do not break it (the latter is then refused as no plane).
+    lam_min, lam_mid, normal = smallest_eigen(np.stack([np.diag([1.0, 2.0, 0.0]), np.zeros((3, 3))]))
+    np.testing.assert_allclose(np.abs(normal[0]), [0.0, 0.0, 1.0], atol=1e-12)
+    assert np.all(np.isfinite(normal)) and lam_mid[1] == 0.0
+
+
+def test_a_long_wall_and_floor_leave_the_along_wall_translation_free() -> None:
+    report, T = _report(end_wall=False)
+    assert report.degenerate and report.degenerate_count == 1
+    weak = report.weakest_direction
+    along_wall_B = T[:3, :3].T @ np.array([1.0, 0.0, 0.0])  # the wall's direction seen from the boat
+    assert abs(float(weak[3:] @ along_wall_B)) > 0.99, weak
+    assert np.all(weak[:3] == 0.0)
+    # The normals' noise alone leaves the along-wall eigenvalue far from zero: why eigenvalues do not decide.
+    assert report.min_eigenvalue > 0
+    cov = dg.covariance(report, PARAMS)
+    # The free direction gets the capped sigma; the constrained ones stay at millimetres.
+    sigma_along = float(np.sqrt(weak[3:] @ cov[3:, 3:] @ weak[3:]))
+    assert abs(sigma_along - PARAMS.max_sigma_m) < 0.05 * PARAMS.max_sigma_m, sigma_along
+    across_B = T[:3, :3].T @ np.array([0.0, 1.0, 0.0])
+    assert float(np.sqrt(across_B @ cov[3:, 3:] @ across_B)) < 0.01
+
+
+def test_an_end_wall_closes_the_degeneracy() -> None:
+    report, _ = _report(end_wall=True)
+    assert not report.degenerate
+    assert report.min_localizability > 10 * PARAMS.min_localizability
+    cov = dg.covariance(report, PARAMS)
+    np.testing.assert_allclose(cov @ report.information, np.eye(6), atol=1e-6)  # nothing floored: the inverse
+
+
+def _wall_pair(refine: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """Two scans of the long wall, 0.8 m apart along it; the second's prediction is off by 0.3 m along the
+    wall (what an IMU prediction error would be), 0.12 m across it, 6 cm in height and by up to 0.8 deg.
+    Returns (truth, prediction, result, degenerate)."""
+    rng = np.random.default_rng(1)
+    reg = ScanToMap(FrontendParams(voxel_size_m=0.5, refine=refine))
+    T0 = pose(0.0, 0.0, 0.0, 2.0, -1.0, 0.0)
+    T1 = pose(0.8, 0.1, 0.05, 3.0, 0.0, 2.0)
+    reg.register(scan_at(rng, T0, end_wall=False), 0, T0)
+    guess = T1 @ so3.transform(so3.exp_so3(np.radians([0.3, -0.3, 0.8])), np.array([0.3, 0.12, -0.06]))
+    result = reg.register(scan_at(rng, T1, end_wall=False), 100_000_000, guess)
+    return T1, guess, result.T_L_B, result.degeneracy.degenerate
+
+
+def test_subspace_refinement_keeps_the_prior_along_the_wall_and_fixes_the_rest() -> None:
+    """The scans cannot see the along-wall error: the result keeps the prediction there (in L, along x) and
+    corrects everything else. Plain kiss-icp instead slides along the wall toward zero motion."""
+    truth, guess, result, degenerate = _wall_pair(refine=True)
+    assert degenerate
+    predicted_along = guess[0, 3] - truth[0, 3]
+    error = result[:3, 3] - truth[:3, 3]
+    assert abs(error[0] - predicted_along) < 0.01, (error, predicted_along)
+    assert np.all(np.abs(error[1:]) < 0.01), error  # across the wall and in height: fixed
+    assert np.degrees(np.linalg.norm(so3.log_so3(truth[:3, :3].T @ result[:3, :3]))) < 0.1
+    _, _, plain, _ = _wall_pair(refine=False)
+    print(f"wall: along-wall error {error[0]:+.3f} m refined, {plain[0, 3] - truth[0, 3]:+.3f} m plain kiss-icp, "
+          f"{predicted_along:+.3f} m predicted")  # fmt: skip
+    assert abs(plain[0, 3] - guess[0, 3]) > 0.2
+
+
+def test_the_pier_under_the_deck_is_well_conditioned() -> None:
+    """Simulated VLP-16 sweeps under the deck, registered from the true pose: the report's numbers. In the
+    map's first second heave can be flagged (few deck points have map neighbours yet); after that nothing
+    is degenerate, and the weakest directions are heave and roll (below the LiDAR there is only water),
+    not the along-pier x."""
+    data = pier_run(0.3)
+    params = FrontendParams()
+    reg = ScanToMap(params)
+    strapdown = Strapdown(data.T_B_imu)
+    reports, sigmas = [], []
+    sweeps = [s for s in data.sweeps if s.stamp_ns > data.run.track.start_ns + SECOND_NS]
+    prev = None
+    for cloud in sweeps[:30]:
+        c = crop(cloud, params.min_range_m, params.max_range_m)
+        ref = reference_time_ns(c)
+        if prev is None:
+            reg.register(deskew(c, data.T_B_lidar, None, ref), ref, data.truth_T(ref))
+            prev = ref
+            continue
+        traj = strapdown.propagate(data.truth_state(prev), ImuBias.zero(), data.imu.between(prev, ref), ref)
+        result = reg.register(deskew(c, data.T_B_lidar, traj, ref), ref, data.truth_T(ref))
+        prev = ref
+        if ref - sweeps[0].stamp_ns < SECOND_NS:
+            continue  # the map's first second
+        reports.append(result.degeneracy)
+        sigmas.append(np.sqrt(np.diag(result.covariance)))
+    sigma = np.median(np.array(sigmas), axis=0)
+    eig = np.median(np.array([r.eigenvalues for r in reports]), axis=0)
+    loc = np.median(np.array([r.localizability for r in reports]), axis=0)
+    print(f"pier: eigenvalues (1/m^2, median) {np.round(eig, 1)}; condition {eig[-1] / eig[0]:.0f}")
+    print(f"pier: localizability (rotation axes, translation axes) {np.round(loc, 1)}")
+    print(f"pier: sigma rot deg {np.round(np.degrees(sigma[:3]), 3)}, trans mm {np.round(sigma[3:] * 1e3, 1)}")
+    print(f"pier: weakest directions {[np.round(r.weakest_direction, 2).tolist() for r in reports[-3:]]}")
+    assert len(reports) >= 15
+    assert not any(r.degenerate for r in reports)
+    assert np.min(loc) > PARAMS.min_localizability
+    # Along the pier (x) as well constrained as across it, to within a factor of three.
+    assert sigma[3] < 3 * sigma[4], sigma
+    assert np.all(sigma[3:] < 0.05) and np.all(np.degrees(sigma[:3]) < 0.5), sigma
