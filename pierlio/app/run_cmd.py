@@ -14,11 +14,14 @@ from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, T
 from rich.table import Table
 
 from pierlio.benchmarks.ate import Alignment, AteResult, MetricsError, ate
+from pierlio.benchmarks.gnss_eval import count_rejections, enu_error
 from pierlio.core.errors import ConfigError
+from pierlio.core.geodesy import Datum
 from pierlio.core.model import load_model
+from pierlio.drivers.types import GnssFix
 from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.outputs import write_json, write_pcd, write_rows_csv, write_tum
-from pierlio.lio.run import RunResult, run_estimator
+from pierlio.lio.run import RunResult, run_estimator, sim_extras
 from pierlio.recordings.source import open_recording
 from pierlio.recordings.topics import Topics
 
@@ -55,7 +58,10 @@ def run(
                       console=console) as bar:  # fmt: skip
             task = bar.add_task("run", total=1.0)
             result = run_estimator(recording, cfg, progress=lambda share: bar.update(task, completed=share))
+        scenario, gnss_truth = sim_extras(recording)
     summary = write_outputs(result, cfg, out, alignment)  # type: ignore[arg-type]
+    summary.update(gnss_summary(result, scenario, gnss_truth))
+    write_json(out / "summary.json", summary)
     _print(summary, out)
 
 
@@ -98,15 +104,40 @@ def write_outputs(result: RunResult, cfg: EstimatorConfig, out: Path, alignment:
     return summary
 
 
+def gnss_summary(result: RunResult, scenario: dict[str, Any] | None, gnss_truth: dict[int, GnssFix]) -> dict[str, Any]:
+    """For simulated bags: ENU error without alignment (when GNSS aligned L) and corrupted-fix rejection."""
+    out: dict[str, Any] = {}
+    if gnss_truth and result.gnss_decisions:
+        counts = count_rejections([(fix, used) for fix, used, _ in result.gnss_decisions], gnss_truth)
+        out["gnss_corruption"] = counts.as_dict()
+    gnss_cfg = (scenario or {}).get("gnss")
+    if (
+        result.T_ENU_L is not None
+        and isinstance(result.datum, Datum)
+        and isinstance(gnss_cfg, dict)
+        and len(result.truth_stamps_ns) >= 2
+    ):
+        truth_datum = Datum(gnss_cfg["datum_lat_deg"], gnss_cfg["datum_lon_deg"], gnss_cfg["datum_h_m"])
+        error = enu_error(result.stamps_ns, result.T_L_B, result.T_ENU_L, result.datum, result.truth_stamps_ns,
+                          result.truth_T, truth_datum)  # fmt: skip
+        out["ate_enu_no_alignment_m"] = error.rmse_m
+        out["ate_enu"] = error.as_dict()
+    return out
+
+
 def _print(summary: dict[str, Any], out: Path) -> None:
     table = Table(title="pierlio run")
     table.add_column("quantity")
     table.add_column("value", justify="right")
     for key in ("duration_s", "scans", "states", "keyframes", "processing_s", "realtime_factor", "gnss_fixes_used",
                 "gnss_fixes_rejected", "loop_closures", "lidar_factors_rejected", "ate_rmse_m",
-                "end_error_percent"):  # fmt: skip
+                "end_error_percent", "ate_enu_no_alignment_m"):  # fmt: skip
         if key in summary:
             value = summary[key]
             table.add_row(key, f"{value:.3f}" if isinstance(value, float) else str(value))
     console.print(table)
+    if "gnss_corruption" in summary:
+        c = summary["gnss_corruption"]
+        console.print(f"corrupted fixes rejected: {c['corrupted_rejected']} of {c['corrupted']}; "
+                      f"good fixes used: {c['good_used']} of {c['good']}")  # fmt: skip
     console.print(f"wrote {out}/trajectory.tum, trajectory_imu.tum, map.pcd, keyframes.csv, summary.json, config.yaml")

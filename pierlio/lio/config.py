@@ -19,6 +19,9 @@ class InitParams(StrictModel):
     min_scans: int = Field(10, ge=4)
     # |g| from the fit must lie this close to the configured gravity, or the window is retried.
     gravity_tolerance_m_s2: float = Field(0.3, gt=0.0)
+    # The fitted motion must explain the LiDAR positions this well (RMS), or a registration in the window
+    # went wrong (waves, a degenerate scene): the window slides on.
+    max_fit_rms_m: float = Field(0.05, gt=0.0)
 
 
 class LoopParams(StrictModel):
@@ -53,6 +56,25 @@ class HealthParams(StrictModel):
     lidar_sigma_scale: float = Field(1.0, gt=0.0)
 
 
+class GnssUseParams(StrictModel):
+    """Which fixes are worth offering to the graph at all. A fix far less precise than the current estimate
+    cannot improve it, and that is where multipath lives: under a deck the receiver still claims 0.5-2 m
+    while being metres off, which a chi-square gate alone lets through when the claim is generous."""
+
+    max_sigma_ratio: float = Field(5.0, gt=1.0)  # fix sigma / estimate sigma above this: not used
+    estimate_sigma_floor_m: float = Field(0.05, gt=0.0)
+
+
+class SurfaceParams(StrictModel):
+    """A boat floats: its height stays within a wave of the water level it started on. A weak prior on every
+    state's height (in L, whose z is up) keeps a vertically degenerate scene (water below, nothing close
+    above) from letting the IMU's double integration carry the height away; the LiDAR, where it sees the
+    deck or the quay, outweighs it by orders of magnitude."""
+
+    enabled: bool = True
+    height_sigma_m: float = Field(0.3, gt=0.0)
+
+
 class EstimatorConfig(StrictModel):
     frontend: FrontendParams = FrontendParams()
     fusion: FusionParams = FusionParams()
@@ -60,5 +82,7 @@ class EstimatorConfig(StrictModel):
     keyframes: KeyframeParams = KeyframeParams()
     loops: LoopParams = LoopParams()
     health: HealthParams = HealthParams()
+    gnss: GnssUseParams = GnssUseParams()
+    surface: SurfaceParams = SurfaceParams()
     deskew: Literal["imu", "none"] = "imu"
     use_gnss: bool = True

@@ -19,10 +19,13 @@ import time
 from collections import Counter, deque
 from dataclasses import dataclass, field
 
+import gtsam
 import numpy as np
+from gtsam.symbol_shorthand import X
 
 from pierlio.core.errors import NavError, PierlioError
-from pierlio.drivers.types import GnssFix, ImuSample, PointCloud
+from pierlio.drivers.types import FixQuality, GnssFix, ImuSample, PointCloud
+from pierlio.fusion.gnss import fix_covariance
 from pierlio.fusion.preintegration import ImuBias as FusionBias
 from pierlio.fusion.preintegration import ImuPreintegrator
 from pierlio.fusion.smoother import Smoother
@@ -96,6 +99,7 @@ class Estimator:
         self.imu = ImuBuffer()
         self.stats = EstimatorStats()
         self.records: list[ScanRecord] = []
+        self.gnss_decisions: list[tuple[GnssFix, bool, str]] = []  # every fix offered to the smoother
         self._pending: deque[PointCloud] = deque()
         self._gnss: deque[GnssFix] = deque()
         self._strapdown = Strapdown(extrinsics.T_B_imu)
@@ -266,6 +270,7 @@ class Estimator:
             self.stats.lidar_rejected += 1
             self._T_reg_last = guess
         smoother.add_keyframe(k, ref, pim, lidar_between=between)
+        self._surface_prior(smoother, k)
         self._k = k
         self._update(smoother)
         used, rejected, reasons = self._feed_gnss(smoother, ref)
@@ -281,6 +286,12 @@ class Estimator:
         record.gnss_used, record.gnss_rejected, record.gnss_reasons, record.loop_closure = used, rejected, reasons, loop
         record.keyframe = keyframe
         self.records.append(record)
+
+    def _surface_prior(self, smoother: Smoother, k: int) -> None:
+        p = self.config.surface
+        if p.enabled:
+            noise = gtsam.noiseModel.Diagonal.Sigmas(np.array([1e3, 1e3, p.height_sigma_m]))
+            smoother.add_factor(gtsam.PoseTranslationPrior3D(X(k), np.zeros(3), noise))
 
     def _update(self, smoother: Smoother) -> None:
         try:
@@ -315,7 +326,13 @@ class Estimator:
         reasons: Counter[str] = Counter()
         while self._gnss and self._gnss[0].stamp_ns <= ref:
             fix = self._gnss.popleft()
+            if self._less_precise_than_estimate(smoother, fix):
+                self.gnss_decisions.append((fix, False, "less precise than the estimate"))
+                rejected += 1
+                reasons["less precise than the estimate"] += 1
+                continue
             decision = smoother.add_gnss(self._k, fix)
+            self.gnss_decisions.append((fix, decision.used, decision.reason))
             if decision.used:
                 used += 1
             else:
@@ -326,6 +343,21 @@ class Estimator:
         self.stats.gnss_used += used
         self.stats.gnss_rejected.update(reasons)
         return used, rejected, ";".join(f"{k}:{v}" for k, v in reasons.items())
+
+    def _less_precise_than_estimate(self, smoother: Smoother, fix: GnssFix) -> bool:
+        """Once GNSS has aligned L to ENU: is the fix's claimed sigma many times the estimate's own?"""
+        enu_cov = smoother.T_ENU_L_covariance()
+        if enu_cov is None or fix.quality == FixQuality.NO_FIX:
+            return False  # still aligning: the alignment screens its fixes itself
+        cov = fix_covariance(fix)
+        if cov is None:
+            return False  # the smoother refuses it with its own reason
+        fix_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(cov[:2, :2]))))
+        pose = smoother.pose_covariance(self._k)[3:, 3:]
+        est_var = float(np.max(np.linalg.eigvalsh(pose))) + float(np.max(np.linalg.eigvalsh(enu_cov[3:, 3:])))
+        p = self.config.gnss
+        est_sigma = max(float(np.sqrt(max(est_var, 0.0))), p.estimate_sigma_floor_m)
+        return fix_sigma > p.max_sigma_ratio * est_sigma
 
     def _is_keyframe(self, k: int, T: FloatArray, t_ns: int) -> bool:
         if self._last_keyframe is None:

@@ -7,7 +7,8 @@ LiDAR attitude at i) give two linear equations per pair,
 
     p_j = p_i + v_i dt + g dt^2 / 2 + dp_ij,        v_j = v_i + g dt + dv_ij,
 
-whose least-squares solution is gravity in L0 and every scan's velocity. |g| must come out at the
+whose least-squares solution is gravity in L0 and every scan's velocity (the gyro bias is left to the
+smoother: two seconds of LiDAR attitudes cannot resolve it better than its turn-on spread). |g| must come out at the
 configured value (a check that the window was long enough and the LiDAR good enough). L is L0 turned so that
 gravity points down, keeping the first scan's heading: a 6-axis IMU suffices.
 """
@@ -62,6 +63,7 @@ class Initializer:
     scans: list[InitScan] = field(default_factory=list)
     result: InitResult | None = None
     attempts: int = 0
+    fit_rms_m: float = float("nan")  # position residual of the last gravity fit
 
     def __post_init__(self) -> None:
         no_lever = self.T_B_imu.copy()
@@ -91,19 +93,32 @@ class Initializer:
             self._try_solve(imu)
 
     def _velocity_guess(self) -> FloatArray:
+        """Constant velocity, but only along the directions the last registration constrained: along a
+        degenerate one (a long quay wall) registration keeps the guess, and a guess that keeps its own
+        velocity would run away. Without the IMU's translation the boat is assumed not to move there."""
         if len(self.scans) < 2:
             return np.zeros(3)
         a, b = self.scans[-2], self.scans[-1]
-        return (b.registration.T_L_B[:3, 3] - a.registration.T_L_B[:3, 3]) / ((b.stamp_ns - a.stamp_ns) / 1e9)
+        v_L0 = (b.registration.T_L_B[:3, 3] - a.registration.T_L_B[:3, 3]) / ((b.stamp_ns - a.stamp_ns) / 1e9)
+        weak = _weak_translation_axes(b.registration)
+        if weak.size == 0:
+            return v_L0
+        R = b.registration.T_L_B[:3, :3]
+        v_B = R.T @ v_L0
+        v_B -= weak @ (weak.T @ v_B)
+        return np.asarray(R @ v_B, dtype=np.float64)
 
     def _try_solve(self, imu: ImuBuffer) -> None:
         self.attempts += 1
         poses = [s.registration.T_L_B for s in self.scans]
         stamps = [s.stamp_ns for s in self.scans]
-        bias = self._gyro_bias(poses, stamps, imu)
+        # The gyro bias starts at zero: over a 2 s window the LiDAR's attitude noise (~0.05 deg per scan) makes
+        # any estimate of it noisier than the 3DM-GX5's turn-on bias itself; the smoother estimates it instead.
+        bias = np.zeros(3)
         g_L0, v_L0 = self._gravity_and_velocities(poses, stamps, imu, bias)
         g_norm = float(np.linalg.norm(g_L0))
-        if abs(g_norm - self.imu_noise.gravity_m_s2) > self.params.gravity_tolerance_m_s2:
+        bad_fit = not self.fit_rms_m <= self.params.max_fit_rms_m
+        if bad_fit or abs(g_norm - self.imu_noise.gravity_m_s2) > self.params.gravity_tolerance_m_s2:
             # Not yet consistent (too little excitation or a bad scan): slide the window and try again.
             self.scans.pop(0)
             return
@@ -118,52 +133,76 @@ class Initializer:
         v_L = [R_L_L0 @ v for v in v_L0]
         self.result = InitResult(list(self.scans), T_L, v_L, bias, g_L0, R_L_L0)
 
-    def _gyro_bias(self, poses: list[FloatArray], stamps: list[int], imu: ImuBuffer) -> FloatArray:
-        """Long-baseline gyro bias: the gyro's rotation over the window against the LiDAR's, clamped to 3 sigma
-        of the turn-on bias (the graph refines it; a wrong large value would only hurt)."""
-        arrays = imu.between(stamps[0], stamps[-1])
-        state = NavState(stamps[0], poses[0][:3, :3], np.zeros(3), np.zeros(3))
-        traj = self._strapdown.propagate(state, ImuBias.zero(), arrays, stamps[-1])
-        R_gyro = traj.pose_at(stamps[-1])[:3, :3]
-        R_lidar = poses[-1][:3, :3]
-        span_s = (stamps[-1] - stamps[0]) / 1e9
-        # Body-frame error of the integrated gyro over the window, per second, back in the IMU frame.
-        err_B = so3.log_so3(R_lidar.T @ R_gyro) / span_s
-        bias = self.T_B_imu[:3, :3].T @ err_B
-        limit = 3 * self.imu_noise.gyro_bias_initial_sigma_rad_s
-        return np.asarray(np.clip(bias, -limit, limit), dtype=np.float64)
-
     def _gravity_and_velocities(
         self, poses: list[FloatArray], stamps: list[int], imu: ImuBuffer, gyro_bias: FloatArray
     ) -> tuple[FloatArray, list[FloatArray]]:
+        """g and v_0 from every scan's position against the first one (long baselines: over 2 s gravity moves
+        a body 20 m, so centimetre LiDAR noise costs milli-g), then each scan's velocity from them.
+
+        With V_i and P_i the gravity-free velocity and position increments integrated from scan 0 (each
+        interval from its own LiDAR attitude): p_j = p_0 + v_0 t_j + g t_j^2 / 2 + P_j, v_j = v_0 + g t_j + V_j.
+        """
         n = len(poses)
-        rows: list[FloatArray] = []
-        rhs: list[FloatArray] = []
         bias = ImuBias(gyro_bias, np.zeros(3))
+        t = np.array([(st - stamps[0]) / 1e9 for st in stamps])
+        V = np.zeros((n, 3))
+        P = np.zeros((n, 3))
         for i in range(n - 1):
-            t0, t1 = stamps[i], stamps[i + 1]
-            dt = (t1 - t0) / 1e9
-            state = NavState(t0, poses[i][:3, :3], np.zeros(3), np.zeros(3))
-            traj = self._strapdown.propagate(state, bias, imu.between(t0, t1), t1)
-            end = traj.state_at(t1)
-            dp, dv = end.p_L, end.v_L  # gravity-free increments in L0
-            # Unknowns: [v_0 .. v_{n-1}, g], 3 each.
-            pos = np.zeros((3, 3 * (n + 1)))
-            pos[:, 3 * i : 3 * i + 3] = np.eye(3) * dt
-            pos[:, 3 * n :] = np.eye(3) * (0.5 * dt * dt)
-            rows.append(pos)
-            rhs.append(poses[i + 1][:3, 3] - poses[i][:3, 3] - dp)
-            vel = np.zeros((3, 3 * (n + 1)))
-            vel[:, 3 * (i + 1) : 3 * i + 6] = np.eye(3)
-            vel[:, 3 * i : 3 * i + 3] -= np.eye(3)
-            vel[:, 3 * n :] = -np.eye(3) * dt
-            rows.append(vel)
-            rhs.append(dv)
+            state = NavState(stamps[i], poses[i][:3, :3], np.zeros(3), np.zeros(3))
+            end = self._strapdown.propagate(state, bias, imu.between(stamps[i], stamps[i + 1]), stamps[i + 1])
+            inc = end.state_at(stamps[i + 1])
+            dt = t[i + 1] - t[i]
+            P[i + 1] = P[i] + V[i] * dt + inc.p_L
+            V[i + 1] = V[i] + inc.v_L
+        rows, rhs = [], []
+        for j in range(1, n):
+            W = _translation_weight(self.scans[j].registration)
+            A = np.hstack([np.eye(3) * t[j], np.eye(3) * (0.5 * t[j] ** 2)])
+            rows.append(W @ A)
+            rhs.append(W @ (poses[j][:3, 3] - poses[0][:3, 3] - P[j]))
+        # A boat's speed is bounded: a weak prior keeps an unobserved axis (a long wall) from taking any value.
+        rows.append(np.hstack([np.eye(3), np.zeros((3, 3))]) / _SPEED_PRIOR_SIGMA_M_S)
+        rhs.append(np.zeros(3))
         A, b = np.vstack(rows), np.concatenate(rhs)
         x, *_ = np.linalg.lstsq(A, b, rcond=None)
         if not np.all(np.isfinite(x)):
             raise NavError("initialization: the gravity and velocity fit is not finite")
-        return x[3 * n :], [x[3 * i : 3 * i + 3] for i in range(n)]
+        v0, g = x[:3], x[3:]
+        unweighted = np.vstack([np.hstack([np.eye(3) * t[j], np.eye(3) * (0.5 * t[j] ** 2)]) for j in range(1, n)])
+        target = np.concatenate([poses[j][:3, 3] - poses[0][:3, 3] - P[j] for j in range(1, n)])
+        self.fit_rms_m = float(np.sqrt(np.mean((unweighted @ x - target) ** 2)))
+        if abs(float(np.linalg.norm(g)) - self.imu_noise.gravity_m_s2) <= self.params.gravity_tolerance_m_s2:
+            # The magnitude is known: keep the direction, fix the size, and solve v_0 again with it.
+            g = g / np.linalg.norm(g) * self.imu_noise.gravity_m_s2
+            v0, *_ = np.linalg.lstsq(A[:, :3], b - A[:, 3:] @ g, rcond=None)
+        return g, [v0 + g * t[i] + V[i] for i in range(n)]
+
+
+_SPEED_PRIOR_SIGMA_M_S = 2.0
+_MIN_POSITION_SIGMA_M = 0.01
+
+
+def _weak_translation_axes(reg: RegistrationResult) -> FloatArray:
+    """(3, k) orthonormal body-frame translation directions the registration did not constrain."""
+    if reg.first_scan:
+        return np.zeros((3, 0))
+    directions = reg.degeneracy.degenerate_directions[3:, :]
+    keep = np.linalg.norm(directions, axis=0) > 0.5  # translation-dominated ones
+    if not keep.any():
+        return np.zeros((3, 0))
+    q, _ = np.linalg.qr(directions[:, keep])
+    return np.asarray(q, dtype=np.float64)
+
+
+def _translation_weight(reg: RegistrationResult) -> FloatArray:
+    """(3, 3) W with W^T W the registration's translation information, in L0 (sigmas floored at 1 cm)."""
+    cov_B = np.asarray(reg.covariance, dtype=np.float64)[3:, 3:]
+    if reg.first_scan or not np.all(np.isfinite(cov_B)):
+        return np.eye(3) / 0.1
+    R = reg.T_L_B[:3, :3]
+    cov = R @ cov_B @ R.T + np.eye(3) * _MIN_POSITION_SIGMA_M**2
+    values, vectors = np.linalg.eigh(cov)
+    return np.asarray((vectors / np.sqrt(np.maximum(values, 1e-12))).T, dtype=np.float64)
 
 
 def _align_down(g: FloatArray) -> FloatArray:

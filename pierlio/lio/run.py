@@ -44,6 +44,7 @@ class RunResult:
     truth_T: np.ndarray
     T_ENU_L: FloatArray | None
     datum: object
+    gnss_decisions: list[tuple[GnssFix, bool, str]]
 
     @property
     def realtime_factor(self) -> float:
@@ -83,7 +84,7 @@ def run_estimator(
     truth_t: list[int] = []
     truth_T: list[FloatArray] = []
     first = last = None
-    total = _duration_hint(recording)
+    total, scans = _expected_scans(recording), 0
     tic = time.perf_counter()
     for item in recording.measurements():
         record = item.record
@@ -93,8 +94,9 @@ def run_estimator(
             estimator.add_imu(record)
         elif isinstance(record, PointCloud):
             estimator.add_scan(record)
+            scans += 1
             if progress is not None and total:
-                progress(min(1.0, (item.log_ns - first) / total))
+                progress(min(1.0, scans / total))
         elif isinstance(record, GnssFix):
             estimator.add_gnss(record)
         elif isinstance(record, OdometrySample):
@@ -119,12 +121,33 @@ def run_estimator(
         truth_T=np.array(truth_T).reshape(-1, 4, 4),
         T_ENU_L=estimator.T_ENU_L(),
         datum=estimator.datum(),
+        gnss_decisions=estimator.gnss_decisions,
     )
 
 
-def _duration_hint(recording: Recording) -> int:
-    del recording
-    return 0
+def _expected_scans(recording: Recording) -> int:
+    """How many sweeps to expect (the largest LiDAR topic's message count; 0 when unknown): for progress."""
+    counts = [t.count for t in recording.topics_info() if t.msgtype.endswith(("PointCloud2", "VelodyneScan"))]
+    return max(counts, default=0)
+
+
+def sim_extras(recording: Recording) -> tuple[dict[str, object] | None, dict[int, GnssFix]]:
+    """A simulated bag's scenario (parsed JSON) and its true antenna positions by fix stamp, when present."""
+    import json
+
+    from pierlio.recordings.convert import gnss_from_msg, string_from_msg
+
+    scenario: dict[str, object] | None = None
+    truth: dict[int, GnssFix] = {}
+    topics = {t.topic for t in recording.topics_info()}
+    if "/sim/scenario" in topics:
+        for raw in recording.messages(["/sim/scenario"]):
+            scenario = json.loads(string_from_msg(recording.decode(raw)))
+    if "/sim/gnss_truth" in topics:
+        for raw in recording.messages(["/sim/gnss_truth"]):
+            fix = gnss_from_msg(recording.decode(raw))
+            truth[fix.stamp_ns] = fix
+    return scenario, truth
 
 
 def _pose(sample: OdometrySample) -> FloatArray:

@@ -1,0 +1,124 @@
+"""The estimator end to end on simulated bags: accuracy against truth and plain kiss-icp, GNSS under the deck,
+and the abuse a real recording brings (gaps, duplicated and out-of-order stamps, NaN points, a moving start)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pierlio.benchmarks.ate import ate
+from pierlio.benchmarks.gnss_eval import count_rejections
+from pierlio.benchmarks.peers import run_kiss_icp
+from pierlio.drivers.t200 import T200Model
+from pierlio.drivers.types import ImuSample, OdometrySample, PointCloud
+from pierlio.lio.config import EstimatorConfig
+from pierlio.lio.estimator import Estimator
+from pierlio.lio.run import extrinsics_from_recording, run_estimator, sim_extras
+from pierlio.recordings.source import open_recording
+from pierlio.sim.boat_config import load_boat_config
+from pierlio.sim.record import record
+from pierlio.sim.scenario import WaveSpec, builtin_scenario
+
+SECOND = 1_000_000_000
+
+
+@pytest.fixture(scope="module")
+def wavy_pier(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """30 s of the under-pier run in 30 cm / 2 s waves: open water, then in under the deck."""
+    base = builtin_scenario("under-pier")
+    scenario = base.model_copy(
+        update={"duration_s": 30.0, "seed": 5, "waves": WaveSpec(height_m=0.3, period_s=2.0, heading_deg=-60.0)}
+    )
+    out = tmp_path_factory.mktemp("estimator") / "pier"
+    record(scenario, load_boat_config(), T200Model.default(), out)
+    return out
+
+
+def test_under_pier_in_waves_beats_kiss_icp(wavy_pier: Path) -> None:
+    with open_recording(wavy_pier) as rec:
+        ours = run_estimator(rec, EstimatorConfig(use_gnss=False))
+    with open_recording(wavy_pier) as rec:
+        peer = run_kiss_icp(rec)
+    mine = ate(ours.stamps_ns, ours.T_L_B, ours.truth_stamps_ns, ours.truth_T, "first-pose")
+    theirs = ate(peer.stamps_ns, peer.T_L_B, peer.truth_stamps_ns, peer.truth_T, "first-pose")
+    assert ours.stats.recoveries == 0 and ours.stats.smoother_errors == 0
+    assert len(ours.stamps_ns) >= 0.95 * ours.stats.scans
+    assert mine.rmse_m <= 0.10, mine
+    assert mine.rmse_m * 1.5 <= theirs.rmse_m, (mine, theirs)
+
+
+def test_gnss_under_the_deck_rejects_corrupted_fixes_and_does_no_harm(wavy_pier: Path) -> None:
+    with open_recording(wavy_pier) as rec:
+        with_gnss = run_estimator(rec, EstimatorConfig(use_gnss=True))
+        _, truth = sim_extras(rec)
+    with open_recording(wavy_pier) as rec:
+        without = run_estimator(rec, EstimatorConfig(use_gnss=False))
+    counts = count_rejections([(f, used) for f, used, _ in with_gnss.gnss_decisions], truth)
+    assert counts.good_used > 20  # open water first: RTK fixes were used
+    if counts.corrupted:
+        assert counts.corrupted_rejected_share >= 0.95, counts
+    # The trajectory's shape (SE(3)-aligned: GNSS moves L's origin, which first-pose alignment would count);
+    # RTK's own ~1-2 cm noise, treated as white by the smoother, is the allowed cost.
+    e_on = ate(with_gnss.stamps_ns, with_gnss.T_L_B, with_gnss.truth_stamps_ns, with_gnss.truth_T, "se3")
+    e_off = ate(without.stamps_ns, without.T_L_B, without.truth_stamps_ns, without.truth_T, "se3")
+    assert e_on.rmse_m <= e_off.rmse_m + 0.02, (e_on, e_off)
+
+
+def test_gaps_duplicates_disorder_nan_and_a_moving_start(wavy_pier: Path) -> None:
+    """Start 4 s in (the boat already moving), lose the LiDAR for 2 s and the IMU for 0.3 s, repeat and swap
+    IMU stamps, and salt sweeps with NaN points: no crash, no restart loop, bounded error."""
+    with open_recording(wavy_pier) as rec:
+        ex = extrinsics_from_recording(rec)
+        items = list(rec.measurements({"scan", "imu", "truth"}))
+    t0 = items[0].log_ns + 4 * SECOND
+    estimator = Estimator(EstimatorConfig(use_gnss=False), ex)
+    rng = np.random.default_rng(1)
+    truth: list[OdometrySample] = []
+    held: ImuSample | None = None
+    for n, item in enumerate(m for m in items if m.log_ns >= t0):
+        rec_ = item.record
+        since = item.log_ns - t0
+        if isinstance(rec_, OdometrySample):
+            truth.append(rec_)
+        elif isinstance(rec_, PointCloud):
+            if 8 * SECOND <= since < 10 * SECOND:
+                continue  # a 2 s LiDAR gap
+            if n % 7 == 0:
+                xyz = rec_.xyz_m.copy()
+                xyz[rng.choice(len(xyz), 50, replace=False)] = np.nan
+                rec_ = dataclasses.replace(rec_, xyz_m=xyz)
+            estimator.add_scan(rec_)
+        elif isinstance(rec_, ImuSample):
+            if 14 * SECOND <= since < 14 * SECOND + 300_000_000:
+                continue  # an IMU gap
+            if n % 97 == 0:
+                estimator.add_imu(rec_)  # a duplicate
+            if n % 131 == 0 and held is None:
+                held = rec_  # delivered after its successor: out of order
+                continue
+            estimator.add_imu(rec_)
+            if held is not None:
+                estimator.add_imu(held)
+                held = None
+    estimator.finish()
+    stamps, poses = estimator.trajectory()
+    assert estimator.stats.recoveries <= 1
+    assert estimator.imu.stats.duplicates > 0 and estimator.imu.stats.out_of_order > 0
+    assert len(stamps) > 150
+    truth_t = np.array([s.stamp_ns for s in truth])
+    truth_T = np.array([_pose(s) for s in truth])
+    error = ate(stamps, poses, truth_t, truth_T, "first-pose")
+    assert error.rmse_m < 0.3, error
+
+
+def _pose(sample: OdometrySample) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    w, x, y, z = sample.quat_wxyz
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix()
+    T[:3, 3] = sample.position_m
+    return T
