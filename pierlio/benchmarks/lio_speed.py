@@ -1,0 +1,54 @@
+"""Estimator speed against plain kiss-icp on the same bags (python -m pierlio.benchmarks.lio_speed BAG...).
+
+Both read the same sweeps through the same reader; the time compared is each pipeline's own processing
+(ours: IMU, deskew, registration, smoothing, loop closure; kiss-icp: its register_frame), and the real-time
+factor is the recording's duration over that time. Accuracy is reported beside it (first-pose ATE), so that a
+speed-up never hides a loss.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from pierlio.benchmarks.ate import ate
+from pierlio.benchmarks.peers import run_kiss_icp
+from pierlio.lio.config import EstimatorConfig
+from pierlio.lio.run import run_estimator
+from pierlio.recordings.source import open_recording
+
+
+def main(bags: list[Path]) -> None:
+    table = Table(title="estimator vs plain kiss-icp, same bags")
+    for col in (
+        "bag",
+        "scans",
+        "ours ms/scan",
+        "kiss ms/scan",
+        "ratio",
+        "ours x real time",
+        "ours ATE m",
+        "kiss ATE m",
+    ):
+        table.add_column(col)
+    for bag in bags:
+        with open_recording(bag) as rec:
+            ours = run_estimator(rec, EstimatorConfig(use_gnss=False))
+        with open_recording(bag) as rec:
+            peer = run_kiss_icp(rec)
+        scans = max(ours.stats.scans, 1)
+        ours_ms, kiss_ms = 1e3 * ours.stats.processing_s / scans, 1e3 * peer.processing_s / max(len(peer.stamps_ns), 1)
+        e_ours = ate(ours.stamps_ns, ours.T_L_B, ours.truth_stamps_ns, ours.truth_T).rmse_m
+        e_kiss = ate(peer.stamps_ns, peer.T_L_B, peer.truth_stamps_ns, peer.truth_T).rmse_m
+        table.add_row(
+            bag.name, str(scans), f"{ours_ms:.1f}", f"{kiss_ms:.1f}", f"{ours_ms / kiss_ms:.2f}",
+            f"{ours.duration_s / ours.stats.processing_s:.1f}", f"{e_ours:.3f}", f"{e_kiss:.3f}",
+        )  # fmt: skip
+    Console(width=160).print(table)
+
+
+if __name__ == "__main__":
+    main([Path(arg) for arg in sys.argv[1:]])
