@@ -12,6 +12,7 @@ from pierlio.core.errors import ConfigError, NavError
 from pierlio.core.model import validate_mapping
 from pierlio.lio import so3
 from pierlio.lio.deskew import DeskewMode, crop, deskew, reference_time_ns
+from pierlio.lio.local_map import LocalMap
 from pierlio.lio.propagation import ImuBias, NavState, Strapdown
 from pierlio.lio.registration import FrontendParams, RegistrationResult, ScanToMap
 from tests.lio.simdata import pier_run
@@ -108,6 +109,25 @@ def test_the_first_scan_starts_the_map_and_a_bare_scan_is_refused() -> None:
     assert not reg.local_map.empty()
     with pytest.raises(NavError, match="too few"):
         reg.register(scan[:10], 8, guess)
+
+
+def test_the_plane_index_is_rebuilt_as_configured() -> None:
+    rng = np.random.default_rng(1)
+    local_map = LocalMap(0.5, 50.0, 20, tree_refresh_updates=2)
+    local_map.update(rng.uniform(-10, 10, (2000, 3)), np.eye(4))
+    first = local_map.plane_index()
+    local_map.update(rng.uniform(-10, 10, (2000, 3)), np.eye(4))
+    assert local_map.plane_index() is first  # one update old: still used
+    assert len(local_map) > first[1].shape[0]
+    local_map.update(rng.uniform(-10, 10, (2000, 3)), np.eye(4))
+    tree, indexed = local_map.plane_index()
+    assert indexed.shape[0] == len(local_map) and tree.n == len(local_map)
+    local_map.clear()
+    assert local_map.empty() and len(local_map) == 0
+    with pytest.raises(ConfigError, match="tree_refresh_updates"):
+        LocalMap(0.5, 50.0, 20, tree_refresh_updates=0)
+    with pytest.raises(ConfigError, match="voxel size"):
+        LocalMap(0.5, 0.2, 20)
 
 
 def test_params_refuse_bad_ranges_and_unknown_keys() -> None:
