@@ -53,9 +53,9 @@ class FrontendParams(StrictModel):
     min_motion_threshold_m: float = Field(0.1, ge=0.0)
     refine: bool = True
     refine_iterations: int = Field(2, ge=1, le=20)
-    # How often the plane-fitting KD-tree is rebuilt: every third scan costs no accuracy measurably (a sweep
-    # moves the boat centimetres) and saves ~0.6 ms per scan.
-    tree_refresh_scans: int = Field(3, ge=1, le=20)
+    # How often the plane-fitting KD-tree is rebuilt. Every third scan saves ~0.6 ms per scan on a long run,
+    # but while the map is young a stale tree misses most planes (0.17 m errors in the first scans): every scan.
+    tree_refresh_scans: int = Field(1, ge=1, le=20)
     degeneracy: dg.DegeneracyParams = dg.DegeneracyParams()
 
     @model_validator(mode="after")
