@@ -19,6 +19,10 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/pierlio table2 --out $(OUT)
+	@# The localization job on an embedded default: a simulated run under the pier in 30 cm / 2 s waves.
+	rm -rf $(OUT)/under-pier-bag
+	$(BIN)/pierlio simulate under-pier --out $(OUT)/under-pier-bag --duration 40 --wave-height 0.3 --seed 1
+	$(BIN)/pierlio run $(OUT)/under-pier-bag --out $(OUT)/under-pier-run --no-gnss
 
 lint: $(STAMP)
 	$(BIN)/ruff check pierlio tests tools
