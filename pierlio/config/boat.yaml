@@ -45,3 +45,13 @@ controller:
   integral_limit_m_s: 1.0
   use_null_space: true
   control_rate_hz: 50.0
+  observer:                        # disturbance observer while path following (docs/path-following.md)
+    gain: 1.0                      # share of the estimated external force cancelled; 0: the paper's law
+    cutoff_hz: 4.0                 # passes the wave period (2 s: 7 deg lag), below velocity-difference noise
+    mean_cutoff_hz: 0.05           # the steady push (a helpful one along the path is not cancelled)
+    mass_kg: [58.3, 132.5]         # the controller's model of the boat: rigid body + added mass (surge, sway)
+    damping_linear: [8.0, 30.0]
+    damping_quadratic: [25.0, 180.0]
+    thrust_lag_s: 0.1
+    lead_thrust_lag: true          # cancel the 0.1 s lag, so the cancelling thrust arrives in phase
+    max_force_n: 80.0

@@ -5,6 +5,8 @@ where the paper is silent: the guidance force is capped; an optional world-frame
 off) removes the steady offset that a wave drift force or a current leaves under pure PD, which would
 otherwise keep the boat short of a corner for ever; yaw-rate damping steadies the heading loop; waypoints
 switch when reached; the allocation respects the T200 limits without changing the command's direction.
+While following a path, an optional disturbance observer (``observer.gain``, 0 turns it off) cancels the
+external horizontal force it estimates, wave force included (see ``observer.py`` and docs/path-following.md).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy.typing as npt
 from pierlio.nav.allocation import Allocator
 from pierlio.nav.geometry import FloatArray, rot2, wrap_angle
 from pierlio.nav.mission import Mission
+from pierlio.nav.observer import DisturbanceObserver
 from pierlio.nav.params import ControllerGains
 from pierlio.nav.path_follow import Case, direction, segment_geometry
 from pierlio.nav.sway import suppress_sway
@@ -45,6 +48,7 @@ class ControlOutput:
     scale: float
     segment: int
     done: bool
+    compensation_B_n: FloatArray = field(default_factory=lambda: np.zeros(2))
 
 
 @dataclass
@@ -67,6 +71,10 @@ class Controller:
         self.heading_mode = mission.heading
         self.switches = switches
         self.state = MissionState()
+        # Heading straight for the corner (Table II's 1-x and 2-x) is the paper's baseline and stays its law;
+        # holding a path against a push is the path follower's job, so the observer belongs to it.
+        use_observer = switches.path_following and gains.observer.gain > 0
+        self.observer = DisturbanceObserver(gains.observer) if use_observer else None
 
     @property
     def done(self) -> bool:
@@ -97,11 +105,18 @@ class Controller:
         if norm > self.gains.max_force_n:
             f_xy *= self.gains.max_force_n / norm
         w_y = float(np.asarray(body_rates, dtype=np.float64)[2])
+        comp = np.zeros(2)
+        if self.observer is not None:
+            self.observer.update(v, float(theta), w_y, dt_s)
+            comp = self.observer.compensation_B_n(float(theta), self._along_line(case))
+            f_xy = f_xy + comp
         m_z = self.gains.K_theta * wrap_angle(self._heading_target() - theta) - self.gains.K_theta_d * w_y
         f_R_cmd = np.array([f_xy[0], f_xy[1], m_z])
         f_R = suppress_sway(f_R_cmd, body_rates, self.gains) if self.switches.sway_suppression else f_R_cmd
         alloc = self.allocator.allocate(f_R)
-        return ControlOutput(d, case, f_R_cmd, f_R, alloc.forces_n, alloc.scale, self.state.segment, self.done)
+        if self.observer is not None:
+            self.observer.applied(self.allocator.A @ alloc.forces_n)
+        return ControlOutput(d, case, f_R_cmd, f_R, alloc.forces_n, alloc.scale, self.state.segment, self.done, comp)
 
     def _advance(self, stamp_ns: int, p_R: FloatArray) -> None:
         # A waypoint is reached inside the reach radius, or inside the correction circle once past its end.
@@ -131,6 +146,13 @@ class Controller:
         elif case is Case.TO_END and self._stalled_near(d, v):
             self._integrate(d, dt_s)
         return d, case
+
+    def _along_line(self, case: Case | None) -> FloatArray | None:
+        """The active segment's direction while on its line (k2, d0 cases), else None."""
+        if self.done or case not in (Case.ALONG_LINE, Case.TO_LINE):
+            return None
+        seg = self.points[self.state.segment + 1] - self.points[self.state.segment]
+        return np.asarray(seg / np.hypot(*seg), dtype=np.float64)
 
     def _stalled_near(self, d: FloatArray, v: FloatArray) -> bool:
         # Integrating the whole error while still approaching would wind up and overshoot the corner; only a

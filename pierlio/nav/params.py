@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 from pydantic import Field
 
 from pierlio.core.model import StrictModel
@@ -18,6 +20,24 @@ class ThrusterGeometry(StrictModel):
     depth_below_cg_m: float = Field(ge=0, description="thrust line below the centre of gravity")
     voltage_v: float = Field(ge=10, le=20, description="ESC supply voltage (the T200 data spans 10-20 V)")
     lag_s: float = Field(gt=0, le=1, description="first-order time constant of thrust response")
+
+
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+
+
+class ObserverParams(StrictModel):
+    """The horizontal disturbance observer: its gain and bandwidth, and the controller's model of the boat."""
+
+    gain: float = Field(ge=0, le=1, description="share of the estimated disturbance cancelled (0: paper-exact)")
+    cutoff_hz: float = Field(gt=0, le=10, description="low-pass corner of the estimate")
+    mean_cutoff_hz: float = Field(gt=0, le=1, description="corner of its slow (mean push) part, below the waves")
+    mass_kg: tuple[Positive, Positive] = Field(description="surge, sway: rigid-body plus added mass")
+    damping_linear: tuple[NonNegative, NonNegative] = Field(description="surge, sway [N s/m]")
+    damping_quadratic: tuple[NonNegative, NonNegative] = Field(description="surge, sway [N s2/m2]")
+    thrust_lag_s: float = Field(gt=0, le=1, description="the thrusters' first-order time constant")
+    lead_thrust_lag: bool = Field(description="command the compensation ahead by that lag")
+    max_force_n: float = Field(ge=0, description="cap on |compensation|")
 
 
 class ControllerGains(StrictModel):
@@ -37,3 +57,4 @@ class ControllerGains(StrictModel):
     integral_limit_m_s: float = Field(ge=0, description="anti-windup bound of the cross-track integral")
     use_null_space: bool = Field(description="saturate through the allocation null space, not by scaling alone")
     control_rate_hz: float = Field(gt=0, le=1000, description="rate of the guidance and control loop")
+    observer: ObserverParams

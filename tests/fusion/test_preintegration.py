@@ -64,9 +64,10 @@ def test_a_perfect_imu_predicts_the_truth_through_its_mount(track: MotionTrack) 
         p = compensated.preintegrate(batch.stamp_ns, batch.gyro_rad_s, batch.accel_m_s2, t0, t1, ImuBias.zero())
         assert p.pim.deltaTij() == pytest.approx((t1 - t0) / S, abs=1e-12)
         dp, dv, dr = _errors(track, p)
-        # Measured at most 6e-5 m, 3e-4 m/s, 5e-5 rad over 1 s in 30 cm / 2 s waves and a 1 rad/s turn, with a
-        # 23 cm lever arm (the rest is 200 Hz sampling: it shrinks fivefold at 1 kHz); below the gyro's noise.
-        assert dp < 1e-4 and dv < 5e-4 and dr < 1e-4, (dp, dv, dr)
+        # Measured at most 6e-5 m (1.03e-4 m with the controller's disturbance observer, which makes the boat
+        # pitch harder), 3e-4 m/s, 5e-5 rad over 1 s in 30 cm / 2 s waves and a 1 rad/s turn, with a 23 cm lever
+        # arm (the rest is 200 Hz sampling: it shrinks fivefold at 1 kHz); below the gyro's noise.
+        assert dp < 1.5e-4 and dv < 5e-4 and dr < 1e-4, (dp, dv, dr)
         # The angular acceleration on that lever arm is what GTSAM leaves in: centimetres in a second.
         q = plain.preintegrate(batch.stamp_ns, batch.gyro_rad_s, batch.accel_m_s2, t0, t1, ImuBias.zero())
         assert _errors(track, q)[0] > 50 * dp

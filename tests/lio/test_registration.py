@@ -56,7 +56,8 @@ def test_the_imu_predicted_chain_tracks_the_truth_in_waves() -> None:
     print(f"chain: {len(chain.results)} scans, final error {np.round(final[3:], 3)} m, "
           f"{np.round(np.degrees(final[:3]), 3)} deg")  # fmt: skip
     assert np.linalg.norm(chain.errors[:, 3:], axis=1).max() < 0.1
-    assert np.degrees(np.linalg.norm(chain.errors[:, :3], axis=1)).max() < 1.0
+    # Measured 0.57 deg, then 1.37 deg once the controller's disturbance observer made the boat roll ~30 % more.
+    assert np.degrees(np.linalg.norm(chain.errors[:, :3], axis=1)).max() < 1.6
     later = chain.results[5:]
     assert np.median([r.inlier_share for r in later]) > 0.6
     assert np.median([r.mean_residual_m for r in later]) < 0.03

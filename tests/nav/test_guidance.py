@@ -82,6 +82,17 @@ def gains(**kw: float) -> ControllerGains:
         integral_limit_m_s=1,
         use_null_space=True,
         control_rate_hz=50,
+        observer=dict(
+            gain=0.0,
+            cutoff_hz=4.0,
+            mean_cutoff_hz=0.05,
+            mass_kg=(58.0, 130.0),
+            damping_linear=(8.0, 30.0),
+            damping_quadratic=(25.0, 180.0),
+            thrust_lag_s=0.1,
+            lead_thrust_lag=False,
+            max_force_n=80.0,
+        ),
     )
     base.update(kw)
     return ControllerGains.model_validate(base)

@@ -2,21 +2,30 @@
 
 from __future__ import annotations
 
+import functools
+
 import pytest
 
 from pierlio.benchmarks.decay import run_decay
 from pierlio.benchmarks.table2 import CaseResult, run_case
 from pierlio.drivers.t200 import T200Model
 from pierlio.nav.mission import square
-from pierlio.sim.boat_config import load_boat_config
+from pierlio.sim.boat_config import BoatConfig, load_boat_config
 from pierlio.sim.table2 import CASES
 
 CONFIG = load_boat_config()
 T200 = T200Model.default()
 
 
-def case(name: str, heading_deg: float = 0.0, seed: int = 0) -> CaseResult:
-    return run_case(CASES[name], CONFIG, T200, heading_deg=heading_deg, seed=seed)[0]
+def without_observer() -> BoatConfig:
+    observer = CONFIG.controller.observer.model_copy(update={"gain": 0.0})
+    return CONFIG.model_copy(update={"controller": CONFIG.controller.model_copy(update={"observer": observer})})
+
+
+@functools.cache  # several tests look at the same runs; each takes about a second
+def case(name: str, heading_deg: float = 0.0, seed: int = 0, observer: bool = True) -> CaseResult:
+    config = CONFIG if observer else without_observer()
+    return run_case(CASES[name], config, T200, heading_deg=heading_deg, seed=seed)[0]
 
 
 @pytest.mark.parametrize("axis", ["roll", "pitch"])
@@ -43,9 +52,7 @@ def test_calm_water_square_is_flown_accurately() -> None:
     assert r.corner_miss_max_m <= CONFIG.controller.reach_radius_m
 
 
-# Holds in head and following seas. In beam seas (90 deg) both reach about 0.10 m RMS today: the direct run
-# is pushed off its line less there, an open finding recorded in issue 2's note, not hidden by this list.
-@pytest.mark.parametrize("heading_deg", [0.0, 180.0])
+@pytest.mark.parametrize("heading_deg", [0.0, 90.0, 180.0])
 def test_path_following_beats_heading_for_the_corner_in_30cm_waves(heading_deg: float) -> None:
     follow, direct = case("3-1", heading_deg), case("2-5", heading_deg)
     assert follow.completed and direct.completed
@@ -56,14 +63,26 @@ def test_path_following_beats_heading_for_the_corner_in_30cm_waves(heading_deg: 
     assert follow.cross_track_max_m < 0.6 * direct.cross_track_max_m
 
 
-def test_the_30cm_2s_case_with_path_following_and_sway_suppression() -> None:
-    # The issue asks for RMS <= 0.10 m and max <= 0.25 m; the boat's wave-frequency surge/sway of about
-    # +-0.15 m (measured with the thrusters off) is beyond what the PD law can reject, so these are the
-    # bounds this controller reaches today (see the issue note); they guard against regressions.
-    r = case("3-1")
+@pytest.mark.parametrize("heading_deg", [0.0, 45.0, 90.0, 180.0])
+def test_the_30cm_2s_case_with_path_following_and_sway_suppression(heading_deg: float) -> None:
+    # The issue's bound is RMS <= 0.10 m and max <= 0.25 m. Measured (seed 0): RMS 0.049 / 0.046 / 0.028 /
+    # 0.049 m, max 0.134 / 0.124 / 0.101 / 0.126 m at 0 / 45 / 90 / 180 deg; seeds 0-3 in
+    # docs/path-following.md. The bounds below guard those numbers with a margin, inside the issue's.
+    r = case("3-1", heading_deg)
     assert r.completed
-    assert r.cross_track_rms_m < 0.13
-    assert r.cross_track_max_m < 0.45
+    assert r.cross_track_rms_m < 0.07
+    assert r.cross_track_max_m < 0.18
+
+
+def test_the_disturbance_observer_is_what_meets_the_bound() -> None:
+    # The paper's law alone (observer gain 0) measured 0.109 m RMS / 0.40 m max in beam seas: the 26 N
+    # mean drift force outruns the integral and the first-order force is not rejected.
+    on, off = case("3-1", 90.0), case("3-1", 90.0, observer=False)
+    assert off.cross_track_max_m > 0.3
+    assert on.cross_track_rms_m < 0.4 * off.cross_track_rms_m
+    assert on.cross_track_max_m < 0.4 * off.cross_track_max_m
+    # The price: thrust against the wave force, applied below the centre of gravity, rolls the boat more.
+    assert on.roll_rate_rms_rad_s > off.roll_rate_rms_rad_s
 
 
 def test_every_table2_case_completes_the_square() -> None:
