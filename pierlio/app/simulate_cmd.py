@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import typer
 from rich.console import Console
@@ -14,7 +14,7 @@ from rich.table import Table
 from pierlio.core.errors import ConfigError
 from pierlio.core.model import load_model, validate_mapping
 from pierlio.drivers.t200 import T200Model
-from pierlio.sim.boat_config import load_boat_config
+from pierlio.sim.boat_config import BoatConfig, load_boat_config
 from pierlio.sim.record import RecordStats, record
 from pierlio.sim.scenario import Scenario, builtin_scenario, scenario_names, with_pier
 
@@ -79,6 +79,14 @@ def simulate(
     return_mode: Annotated[ReturnModeOption | None, typer.Option(help="VLP-16 return mode")] = None,
     storage: Annotated[StorageOption, typer.Option(help="rosbag2 storage")] = StorageOption.mcap,
     config: Annotated[Path | None, typer.Option(help="boat config YAML (default: the reference boat)")] = None,
+    slam_in_loop: Annotated[
+        bool,
+        typer.Option(
+            "--slam-in-loop",
+            help="steer on the estimator's pose (truth kept by the simulator); --out is then a folder for "
+            "results.json and the bag",
+        ),
+    ] = False,
 ) -> None:
     """Simulate a scenario with every sensor and write a rosbag2 with ground truth."""
     options: dict[str, Any] = {
@@ -101,6 +109,9 @@ def simulate(
     if out.exists():
         raise ConfigError(f"{out}: already exists (choose a new path; bags are never overwritten)")
     boat = load_boat_config(config)
+    if slam_in_loop:
+        _slam_in_loop(chosen, boat, out, storage.value)
+        return
     with Progress(
         TextColumn(f"[bold]{chosen.name}"), BarColumn(), TaskProgressColumn(), TimeElapsedColumn(), console=console
     ) as bar:
@@ -108,6 +119,47 @@ def simulate(
         run, stats = record(chosen, boat, T200Model.default(), out, storage.value,
                             progress=lambda share: bar.update(task, completed=share))  # fmt: skip
     _summary(chosen, stats, run.mission_done, out)
+
+
+def _slam_in_loop(scenario: Scenario, boat: BoatConfig, out: Path, storage: Literal["mcap", "sqlite3"]) -> None:
+    """The mission flown on the estimator's pose: DIR/results.json (metrics against truth) and DIR/bag."""
+    import json
+
+    from pierlio.benchmarks.slam_loop import run_slam_in_loop
+    from pierlio.lio.config import EstimatorConfig
+
+    try:
+        out.mkdir(parents=True)
+    except OSError as err:
+        raise ConfigError(f"{out}: cannot create the output folder: {err}") from err
+    with Progress(
+        TextColumn(f"[bold]{scenario.name} (SLAM in the loop)"), BarColumn(), TaskProgressColumn(),
+        TextColumn("{task.description}"), TimeElapsedColumn(), console=console,
+    ) as bar:  # fmt: skip
+        task = bar.add_task("", total=1.0)
+
+        def progress(sim_s: float, share: float) -> None:
+            bar.update(task, completed=share, description=f"{sim_s:.0f} s simulated")
+
+        result = run_slam_in_loop(scenario, boat, T200Model.default(), EstimatorConfig(), out / "bag",
+                                  storage=storage, progress=progress)  # fmt: skip
+    (out / "results.json").write_text(json.dumps(result.as_dict(), indent=2) + "\n")
+    table = Table(title=f"{scenario.name}: steered on the estimate, scored against truth")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    rows = [
+        ("mission", "done" if result.completed else "not done"),
+        ("S defined at", f"{result.start_defined_s:.2f} s"),
+        ("cross-track RMS / max (truth)", f"{result.cross_track_rms_m:.3f} / {result.cross_track_max_m:.3f} m"),
+        ("estimate error in S, RMS / max", f"{result.nav_error_rms_m:.3f} / {result.nav_error_max_m:.3f} m"),
+        (f"estimator ATE ({result.ate_alignment})", f"{result.ate_rmse_m:.3f} m"),
+        ("roll / pitch rate RMS", f"{result.roll_rate_rms_rad_s:.3f} / {result.pitch_rate_rms_rad_s:.3f} rad/s"),
+        ("speed", f"{result.realtime_factor:.1f}x real time"),
+    ]
+    for name, value in rows:
+        table.add_row(name, value)
+    console.print(table)
+    console.print(f"wrote {out / 'results.json'} and {out / 'bag'}")
 
 
 def _summary(scenario: Scenario, stats: RecordStats, done: bool, out: Path) -> None:

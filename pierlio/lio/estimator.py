@@ -177,6 +177,27 @@ class Estimator:
                 poses.append(so3.transform(Ri, pi))
         return np.array(stamps, dtype=np.int64), np.array(poses).reshape(-1, 4, 4)
 
+    def latest_pose(self, propagate: bool = True) -> tuple[int, FloatArray, FloatArray] | None:
+        """(t_ns, T_L_B 4x4, v_L) of the latest optimized state; None before initialization.
+
+        With ``propagate`` the state is carried through the IMU samples received since, to the newest one:
+        what a controller steers on between scans. Should that fail (a gap), the optimized state is returned.
+        """
+        if self._smoother is None:
+            return None
+        s = self._smoother.state(self._k)
+        last = self.imu.last_ns
+        if not propagate or last is None or last <= s.t_ns:
+            return s.t_ns, s.T_L_B, s.v_L
+        try:
+            traj = self._strapdown.propagate(
+                _nav(s.t_ns, s.T_L_B, s.v_L), _bias(s.bias), self.imu.between(s.t_ns, last), last
+            )
+        except NavError:
+            return s.t_ns, s.T_L_B, s.v_L
+        state = traj.state_at(last)
+        return last, state.T_L_B, state.v_L
+
     def map_points(self) -> FloatArray:
         poses = dict(zip(*self._keyed_poses(), strict=True))
         return self._loops.map_points(poses)
