@@ -18,6 +18,7 @@ from kiss_icp.kiss_icp import KissICP
 from pierlio.drivers.types import OdometrySample, PointCloud
 from pierlio.lio.run import extrinsics_from_recording
 from pierlio.recordings.recording import Recording
+from pierlio.recordings.tf import odometry_pose
 
 FloatArray = np.ndarray
 
@@ -55,7 +56,7 @@ def run_kiss_icp(recording: Recording, max_range_m: float = 60.0, min_range_m: f
         record = item.record
         if isinstance(record, OdometrySample):
             truth_t.append(record.stamp_ns)
-            truth_T.append(_pose(record))
+            truth_T.append(odometry_pose(record))
         if not isinstance(record, PointCloud) or len(record) == 0:
             continue
         t = record.time_ns
@@ -75,13 +76,3 @@ def run_kiss_icp(recording: Recording, max_range_m: float = 60.0, min_range_m: f
         processing_s=spent,
         duration_s=((last or 0) - (first or 0)) / 1e9,
     )
-
-
-def _pose(sample: OdometrySample) -> FloatArray:
-    from scipy.spatial.transform import Rotation
-
-    w, x, y, z = sample.quat_wxyz
-    T = np.eye(4)
-    T[:3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix()
-    T[:3, 3] = sample.position_m
-    return T

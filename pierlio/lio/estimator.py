@@ -26,8 +26,7 @@ from gtsam.symbol_shorthand import X
 from pierlio.core.errors import NavError, PierlioError
 from pierlio.drivers.types import FixQuality, GnssFix, ImuSample, PointCloud
 from pierlio.fusion.gnss import fix_covariance
-from pierlio.fusion.preintegration import ImuBias as FusionBias
-from pierlio.fusion.preintegration import ImuPreintegrator
+from pierlio.fusion.preintegration import ImuBias, ImuPreintegrator
 from pierlio.fusion.smoother import Smoother
 from pierlio.lio import so3
 from pierlio.lio.config import EstimatorConfig
@@ -35,7 +34,7 @@ from pierlio.lio.deskew import ClampedMotion, crop, deskew, reference_time_ns
 from pierlio.lio.imu_buffer import ImuBuffer
 from pierlio.lio.initialization import Initializer, InitResult
 from pierlio.lio.loop_closure import LoopCloser
-from pierlio.lio.propagation import ImuBias, NavState, Strapdown
+from pierlio.lio.propagation import NavState, Strapdown
 from pierlio.lio.registration import RegistrationResult, ScanToMap
 
 FloatArray = np.ndarray
@@ -168,7 +167,7 @@ class Estimator:
             if inside.size == 0:
                 continue
             try:
-                traj = self._strapdown.propagate(_nav(sa.t_ns, sa.T_L_B, sa.v_L), _bias(sa.bias), arrays, sb.t_ns)
+                traj = self._strapdown.propagate(_nav(sa.t_ns, sa.T_L_B, sa.v_L), sa.bias, arrays, sb.t_ns)
             except NavError:
                 continue
             R, p = traj.poses(inside)
@@ -190,9 +189,7 @@ class Estimator:
         if not propagate or last is None or last <= s.t_ns:
             return s.t_ns, s.T_L_B, s.v_L
         try:
-            traj = self._strapdown.propagate(
-                _nav(s.t_ns, s.T_L_B, s.v_L), _bias(s.bias), self.imu.between(s.t_ns, last), last
-            )
+            traj = self._strapdown.propagate(_nav(s.t_ns, s.T_L_B, s.v_L), s.bias, self.imu.between(s.t_ns, last), last)
         except NavError:
             return s.t_ns, s.T_L_B, s.v_L
         state = traj.state_at(last)
@@ -242,7 +239,7 @@ class Estimator:
         smoother = Smoother(self.config.fusion, self.ex.p_B_antenna)
         # The map was built in the provisional frame: rebuild it in L from the same deskewed scans.
         self._frontend.local_map.clear()
-        bias = FusionBias.of(np.zeros(3), result.gyro_bias_rad_s)
+        bias = ImuBias.of(np.zeros(3), result.gyro_bias_rad_s)
         first = result.scans[0]
         smoother.initialize(0, first.stamp_ns, result.T_L_B[0], result.v_L[0], bias)
         self._frontend.local_map.update(first.points_B, result.T_L_B[0])
@@ -274,7 +271,7 @@ class Estimator:
             self.stats.scans_dropped["not after the last state"] += 1
             return
         imu = self.imu.between(prev.t_ns, ref)
-        traj = self._strapdown.propagate(_nav(prev.t_ns, prev.T_L_B, prev.v_L), _bias(prev.bias), imu, ref)
+        traj = self._strapdown.propagate(_nav(prev.t_ns, prev.T_L_B, prev.v_L), prev.bias, imu, ref)
         motion = ClampedMotion(traj, prev.t_ns) if self.config.deskew == "imu" else None
         points = deskew(cloud, self.ex.T_B_lidar, motion, ref)
         increment = so3.inverse(prev.T_L_B) @ traj.pose_at(ref)
@@ -441,7 +438,3 @@ class Estimator:
 
 def _nav(t_ns: int, T: FloatArray, v: FloatArray) -> NavState:
     return NavState(int(t_ns), T[:3, :3], T[:3, 3], np.asarray(v, dtype=np.float64))
-
-
-def _bias(b: FusionBias) -> ImuBias:
-    return ImuBias(b.gyro_rad_s, b.accel_m_s2)

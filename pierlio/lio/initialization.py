@@ -22,11 +22,12 @@ import numpy as np
 from pierlio.core.errors import NavError
 from pierlio.drivers.types import PointCloud
 from pierlio.fusion.params import ImuNoiseParams
+from pierlio.fusion.preintegration import ImuBias
 from pierlio.lio import so3
 from pierlio.lio.config import InitParams
 from pierlio.lio.deskew import ClampedMotion, deskew, reference_time_ns
 from pierlio.lio.imu_buffer import ImuArrays, ImuBuffer
-from pierlio.lio.propagation import ImuBias, NavState, Strapdown
+from pierlio.lio.propagation import NavState, Strapdown
 from pierlio.lio.registration import RegistrationResult, ScanToMap
 
 FloatArray = np.ndarray
@@ -143,7 +144,7 @@ class Initializer:
         interval from its own LiDAR attitude): p_j = p_0 + v_0 t_j + g t_j^2 / 2 + P_j, v_j = v_0 + g t_j + V_j.
         """
         n = len(poses)
-        bias = ImuBias(gyro_bias, np.zeros(3))
+        bias = ImuBias.of(np.zeros(3), gyro_bias)
         t = np.array([(st - stamps[0]) / 1e9 for st in stamps])
         V = np.zeros((n, 3))
         P = np.zeros((n, 3))

@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from pierlio.core.errors import NavError
+from pierlio.fusion.preintegration import ImuBias  # the one bias type, shared with the smoother
 from pierlio.lio import so3
 from pierlio.lio.imu_buffer import ImuArrays
 
@@ -27,18 +28,6 @@ IntArray = npt.NDArray[np.int64]
 GRAVITY_M_S2 = 9.80665
 DEFAULT_MAX_EXTRAPOLATION_NS = 50_000_000  # hold the last reading at most this long past the newest sample
 QUERY_SLACK_NS = 1_000_000  # a trajectory answers this far outside its span, continuing its end intervals
-
-
-@dataclass(frozen=True, slots=True)
-class ImuBias:
-    """Gyro and accelerometer biases in the IMU frame (subtracted from the readings)."""
-
-    gyro_rad_s: FloatArray
-    accel_m_s2: FloatArray
-
-    @staticmethod
-    def zero() -> ImuBias:
-        return ImuBias(np.zeros(3), np.zeros(3))
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,7 +13,7 @@ from pierlio.drivers.types import GnssFix, ImuSample, OdometrySample, PointCloud
 from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.estimator import Estimator, EstimatorStats, Extrinsics, ScanRecord
 from pierlio.recordings.recording import Recording
-from pierlio.recordings.tf import tf_from_msg
+from pierlio.recordings.tf import odometry_pose, tf_from_msg
 
 FloatArray = np.ndarray
 
@@ -101,7 +101,7 @@ def run_estimator(
             estimator.add_gnss(record)
         elif isinstance(record, OdometrySample):
             truth_t.append(record.stamp_ns)
-            truth_T.append(_pose(record))
+            truth_T.append(odometry_pose(record))
     estimator.finish()
     wall = time.perf_counter() - tic
     stamps, poses = estimator.trajectory()
@@ -148,13 +148,3 @@ def sim_extras(recording: Recording) -> tuple[dict[str, object] | None, dict[int
             fix = gnss_from_msg(recording.decode(raw))
             truth[fix.stamp_ns] = fix
     return scenario, truth
-
-
-def _pose(sample: OdometrySample) -> FloatArray:
-    from scipy.spatial.transform import Rotation
-
-    w, x, y, z = sample.quat_wxyz
-    T = np.eye(4)
-    T[:3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix()
-    T[:3, 3] = sample.position_m
-    return T

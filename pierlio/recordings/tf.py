@@ -15,6 +15,7 @@ import numpy.typing as npt
 from rosbags.typesys.store import Typestore
 
 from pierlio.core.errors import RecordingError
+from pierlio.drivers.types import OdometrySample
 from pierlio.recordings.convert import make_header, stamp_to_ns
 from pierlio.recordings.typestore import TF_MESSAGE, ros2_typestore
 
@@ -112,3 +113,11 @@ def tf_from_msg(msg: Any) -> list[StampedTransform]:
         T[:3, 3] = (tr.x, tr.y, tr.z)
         out.append(StampedTransform(stamp_to_ns(item.header.stamp), str(item.header.frame_id), item.child_frame_id, T))
     return out
+
+
+def odometry_pose(sample: OdometrySample) -> FloatArray:
+    """(4, 4) T_frame_child of an odometry record (its pose; the twist is not part of it)."""
+    T = np.eye(4)
+    T[:3, :3] = rotation_from_quat_wxyz(sample.quat_wxyz)
+    T[:3, 3] = sample.position_m
+    return T

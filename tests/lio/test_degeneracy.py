@@ -6,11 +6,12 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from pierlio.fusion.preintegration import ImuBias
 from pierlio.lio import degeneracy as dg
 from pierlio.lio import so3
 from pierlio.lio.deskew import crop, deskew, reference_time_ns
 from pierlio.lio.planes import match_planes, smallest_eigen
-from pierlio.lio.propagation import ImuBias, Strapdown
+from pierlio.lio.propagation import Strapdown
 from pierlio.lio.registration import FrontendParams, ScanToMap
 from tests.lio.scenes import pose, scan_at, scene_points
 from tests.lio.simdata import SECOND_NS, pier_run

@@ -7,9 +7,10 @@ import pytest
 
 from pierlio.core.errors import NavError
 from pierlio.drivers.types import PointCloud
+from pierlio.fusion.preintegration import ImuBias
 from pierlio.lio import so3
 from pierlio.lio.deskew import ConstantVelocity, crop, deskew, reference_time_ns, to_base
-from pierlio.lio.propagation import ImuBias, Strapdown
+from pierlio.lio.propagation import Strapdown
 from pierlio.sim.sensors.deskew_check import share_on_surface
 from tests.lio.simdata import SECOND_NS, SimData, pier_run
 

@@ -18,6 +18,7 @@ from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.estimator import Estimator
 from pierlio.lio.run import extrinsics_from_recording, run_estimator, sim_extras
 from pierlio.recordings.source import open_recording
+from pierlio.recordings.tf import odometry_pose
 from pierlio.sim.boat_config import load_boat_config
 from pierlio.sim.record import record
 from pierlio.sim.scenario import WaveSpec, builtin_scenario
@@ -109,16 +110,6 @@ def test_gaps_duplicates_disorder_nan_and_a_moving_start(wavy_pier: Path) -> Non
     assert estimator.imu.stats.duplicates > 0 and estimator.imu.stats.out_of_order > 0
     assert len(stamps) > 150
     truth_t = np.array([s.stamp_ns for s in truth])
-    truth_T = np.array([_pose(s) for s in truth])
+    truth_T = np.array([odometry_pose(s) for s in truth])
     error = ate(stamps, poses, truth_t, truth_T, "first-pose")
     assert error.rmse_m < 0.3, error
-
-
-def _pose(sample: OdometrySample) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    w, x, y, z = sample.quat_wxyz
-    T = np.eye(4)
-    T[:3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix()
-    T[:3, 3] = sample.position_m
-    return T

@@ -7,9 +7,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pierlio.core.errors import NavError
+from pierlio.fusion.preintegration import ImuBias
 from pierlio.lio import so3
 from pierlio.lio.imu_buffer import ImuArrays
-from pierlio.lio.propagation import GRAVITY_M_S2, ImuBias, NavState, Strapdown
+from pierlio.lio.propagation import GRAVITY_M_S2, NavState, Strapdown
 from tests.lio.simdata import SECOND_NS, pier_run
 
 
@@ -42,7 +43,7 @@ def test_biases_are_removed_in_the_imu_frame() -> None:
     t0 = data.run.track.start_ns + 2 * SECOND_NS
     t1 = t0 + SECOND_NS // 2
     imu = data.imu.between(t0, t1)
-    bias = ImuBias(np.array([0.002, -0.001, 0.003]), np.array([0.05, 0.02, -0.03]))
+    bias = ImuBias(gyro_rad_s=np.array([0.002, -0.001, 0.003]), accel_m_s2=np.array([0.05, 0.02, -0.03]))
     biased = ImuArrays(imu.stamp_ns, imu.gyro_rad_s + bias.gyro_rad_s, imu.accel_m_s2 + bias.accel_m_s2)
     strapdown = Strapdown(data.T_B_imu)
     state = data.truth_state(t0)

@@ -10,10 +10,11 @@ import pytest
 
 from pierlio.core.errors import ConfigError, NavError
 from pierlio.core.model import validate_mapping
+from pierlio.fusion.preintegration import ImuBias
 from pierlio.lio import so3
 from pierlio.lio.deskew import DeskewMode, crop, deskew, reference_time_ns
 from pierlio.lio.local_map import LocalMap
-from pierlio.lio.propagation import ImuBias, NavState, Strapdown
+from pierlio.lio.propagation import NavState, Strapdown
 from pierlio.lio.registration import FrontendParams, RegistrationResult, ScanToMap
 from tests.lio.simdata import pier_run
 
