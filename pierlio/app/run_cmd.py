@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import json
+from enum import Enum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, cast
 
 import numpy as np
 import typer
@@ -15,7 +16,7 @@ from rich.table import Table
 
 from pierlio.benchmarks.ate import Alignment, AteResult, MetricsError, ate
 from pierlio.benchmarks.gnss_eval import count_rejections, enu_error
-from pierlio.core.errors import ConfigError
+from pierlio.core.errors import ConfigError, NavError
 from pierlio.core.geodesy import Datum
 from pierlio.core.model import load_model
 from pierlio.drivers.types import GnssFix
@@ -28,6 +29,12 @@ from pierlio.recordings.topics import Topics
 console = Console()
 
 
+class AlignmentOption(str, Enum):
+    first_pose = "first-pose"
+    se3 = "se3"
+    none = "none"
+
+
 def run(
     bag: Annotated[Path, typer.Argument(help="a rosbag2 folder or file (MCAP, sqlite3), a ROS1 .bag")],
     out: Annotated[Path, typer.Option("--out", help="folder for the results (created)")],
@@ -38,14 +45,12 @@ def run(
     imu_topic: Annotated[str | None, typer.Option(help="IMU topic")] = None,
     gnss_topic: Annotated[str | None, typer.Option(help="NavSatFix topic")] = None,
     truth_topic: Annotated[str | None, typer.Option(help="ground-truth Odometry topic")] = None,
-    alignment: Annotated[str, typer.Option(help="ATE alignment: first-pose, se3 or none")] = "first-pose",
+    alignment: Annotated[AlignmentOption, typer.Option(help="ATE alignment")] = AlignmentOption.first_pose,
 ) -> None:
     """Estimate the trajectory of a recording: trajectory.tum, map.pcd, keyframes.csv, summary.json."""
     cfg = load_model(EstimatorConfig, config) if config is not None else EstimatorConfig()
     if gnss is not None:
         cfg = cfg.model_copy(update={"use_gnss": gnss})
-    if alignment not in ("first-pose", "se3", "none"):
-        raise ConfigError(f"--alignment must be first-pose, se3 or none, not '{alignment}'")
     chosen = {"points": points_topic, "packets": packets_topic, "imu": imu_topic, "gnss": gnss_topic,
               "truth": truth_topic}  # fmt: skip
     topics = Topics(**{k: v for k, v in chosen.items() if v is not None})
@@ -59,13 +64,19 @@ def run(
             task = bar.add_task("run", total=1.0)
             result = run_estimator(recording, cfg, progress=lambda share: bar.update(task, completed=share))
         scenario, gnss_truth = sim_extras(recording)
-    summary = write_outputs(result, cfg, out, alignment)  # type: ignore[arg-type]
+    if len(result.stamps_ns) == 0:
+        raise NavError(
+            f"{bag}: no pose estimated from {result.stats.scans} scans over {result.duration_s:.1f} s "
+            f"(initialization needs {cfg.init.window_s:g} s of sweeps with IMU; dropped: "
+            f"{dict(result.stats.scans_dropped) or 'none'})"
+        )
+    summary = write_outputs(result, cfg, out, alignment.value)
     summary.update(gnss_summary(result, scenario, gnss_truth))
     write_json(out / "summary.json", summary)
     _print(summary, out)
 
 
-def write_outputs(result: RunResult, cfg: EstimatorConfig, out: Path, alignment: Alignment) -> dict[str, Any]:
+def write_outputs(result: RunResult, cfg: EstimatorConfig, out: Path, alignment: str) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     write_tum(out / "trajectory.tum", result.stamps_ns, result.T_L_B)
     write_tum(out / "trajectory_imu.tum", result.imu_stamps_ns, result.imu_T_L_B)
@@ -95,7 +106,8 @@ def write_outputs(result: RunResult, cfg: EstimatorConfig, out: Path, alignment:
     }
     if len(result.truth_stamps_ns) >= 2 and len(result.stamps_ns) >= 2:
         try:
-            error: AteResult = ate(result.stamps_ns, result.T_L_B, result.truth_stamps_ns, result.truth_T, alignment)
+            chosen = cast(Alignment, alignment)
+            error: AteResult = ate(result.stamps_ns, result.T_L_B, result.truth_stamps_ns, result.truth_T, chosen)
             summary.update({"ate_rmse_m": error.rmse_m, "ate_alignment": alignment, "ate": error.as_dict(),
                             "end_error_percent": 100 * error.end_error_m / max(error.path_length_m, 1e-9)})  # fmt: skip
         except MetricsError as err:

@@ -27,6 +27,7 @@ from pierlio.core.errors import NavError, PierlioError
 from pierlio.drivers.types import FixQuality, GnssFix, ImuSample, PointCloud
 from pierlio.fusion.gnss import fix_covariance
 from pierlio.fusion.preintegration import ImuBias, ImuPreintegrator
+from pierlio.fusion.records import KeyframeState
 from pierlio.fusion.smoother import Smoother
 from pierlio.lio import so3
 from pierlio.lio.config import EstimatorConfig
@@ -258,7 +259,7 @@ class Estimator:
         self._k = len(result.scans) - 1
         self._T_reg_last = result.T_L_B[-1]
         for i, scan in enumerate(result.scans):
-            self._loops.consider(i, scan.stamp_ns, scan.points_B, result.T_L_B[i])
+            self._loops.consider(i, scan.stamp_ns, scan.points_B)
             self.records.append(self._record(scan.stamp_ns, i, scan.registration, True, "initialization", 0.0))
         self.stats.states = len(result.scans)
 
@@ -296,9 +297,9 @@ class Estimator:
         state = smoother.state(k)
         keyframe = healthy and self._is_keyframe(k, state.T_L_B, ref)
         if keyframe:
-            self._loops.consider(k, ref, points, state.T_L_B)
+            self._loops.consider(k, ref, points)
             loop = self._close_loop(smoother, k, points, state.T_L_B)
-        self._check_divergence(smoother, k)
+        self._check_divergence(smoother, state)
         self.stats.states += 1
         record = self._record(ref, k, reg, healthy, reason, (time.perf_counter() - tic) * 1e3)
         record.gnss_used, record.gnss_rejected, record.gnss_reasons, record.loop_closure = used, rejected, reasons, loop
@@ -405,13 +406,13 @@ class Estimator:
         self.stats.loop_closures += 1
         return f"{i} accepted"
 
-    def _check_divergence(self, smoother: Smoother, k: int) -> None:
-        state = smoother.state(k)
+    def _check_divergence(self, smoother: Smoother, state: KeyframeState) -> None:
+        k = state.k
         speed = float(np.linalg.norm(state.v_L))
         if speed <= self.config.health.max_speed_m_s:
             return
-        # Diverged: keep what was estimated so far, restart the smoother at the last registered pose with the
-        # velocity the LiDAR saw and the last bias, under loose priors. No re-initialization window is needed.
+        # Diverged: keep what was estimated so far, restart the smoother at the last registered pose, at rest
+        # under the loose initial velocity prior, with the last bias. No re-initialization window is needed.
         self.stats.recoveries += 1
         keys, poses = self._keyed_poses()
         self._finished += [(smoother.state(key).t_ns, pose) for key, pose in zip(keys, poses, strict=True)]

@@ -39,9 +39,9 @@ class LoopCloser:
         self._icp = Registration(100, 1e-4, frontend.max_threads)
         self._since_search = 0
 
-    def consider(self, k: int, t_ns: int, points_B: FloatArray, T_L_B: FloatArray) -> None:
-        """Store a keyframe's cloud (voxelized for memory; the map and loop registration need no more)."""
-        del T_L_B  # the pose is always read back from the smoother: it changes as the graph learns
+    def consider(self, k: int, t_ns: int, points_B: FloatArray) -> None:
+        """Store a keyframe's cloud in its base frame (voxelized for memory; the map and loop registration need
+        no more). Its pose is not stored: it is read back from the smoother, as the graph keeps learning it."""
         cloud = voxel_down_sample(np.asarray(points_B, dtype=np.float64), self.kf.map_voxel_m)
         self.stored.append(StoredKeyframe(k, t_ns, np.asarray(cloud, dtype=np.float64)))
 

@@ -44,6 +44,10 @@ class RecordStats:
     messages: dict[str, int] = field(default_factory=dict)
     wall_s: dict[str, float] = field(default_factory=dict)
 
+    def add_time(self, stage: str, since: float) -> None:
+        """Charge the wall time since ``since`` (a perf_counter reading) to ``stage``."""
+        self.wall_s[stage] = self.wall_s.get(stage, 0.0) + time.perf_counter() - since
+
     @property
     def realtime_factor(self) -> float:
         total = sum(self.wall_s.values())
@@ -102,10 +106,10 @@ def record(
             _lidar_chunk(lidar, stream, track, t0, t1, writer, merger, stats)
             tic = time.perf_counter()
             suite.chunk(track, t0, t1, writer, merger.put)
-            stats.wall_s["imu_gnss_truth"] = stats.wall_s.get("imu_gnss_truth", 0.0) + time.perf_counter() - tic
+            stats.add_time("imu_gnss_truth", tic)
             tic = time.perf_counter()
             merger.flush(before_ns=t1 - _HOLD_BACK_NS)
-            stats.wall_s["bag"] = stats.wall_s.get("bag", 0.0) + time.perf_counter() - tic
+            stats.add_time("bag", tic)
             if progress is not None:
                 progress((t1 - track.start_ns) / max(end_ns - track.start_ns, 1))
         for message in stream.finish():
@@ -126,10 +130,10 @@ def _lidar_chunk(
 ) -> None:
     tic = time.perf_counter()
     batch = lidar.packets(track, t0, t1)
-    stats.wall_s["lidar_rays"] = stats.wall_s.get("lidar_rays", 0.0) + time.perf_counter() - tic
+    stats.add_time("lidar_rays", tic)
     tic = time.perf_counter()
     messages, sweeps = stream.push(batch)
-    stats.wall_s["lidar_decode"] = stats.wall_s.get("lidar_decode", 0.0) + time.perf_counter() - tic
+    stats.add_time("lidar_decode", tic)
     for message in messages:
         merger.put(message.stamp_ns, "/velodyne_packets", _packets_writer(writer, message))
     for sweep in sweeps:

@@ -59,8 +59,8 @@ def test_gnss_under_the_deck_rejects_corrupted_fixes_and_does_no_harm(wavy_pier:
         without = run_estimator(rec, EstimatorConfig(use_gnss=False))
     counts = count_rejections([(f, used) for f, used, _ in with_gnss.gnss_decisions], truth)
     assert counts.good_used > 20  # open water first: RTK fixes were used
-    if counts.corrupted:
-        assert counts.corrupted_rejected_share >= 0.95, counts
+    assert counts.corrupted > 5  # then under the deck: the receiver reported corrupted fixes
+    assert counts.corrupted_rejected_share >= 0.95, counts
     # The trajectory's shape (SE(3)-aligned: GNSS moves L's origin, which first-pose alignment would count);
     # RTK's own ~1-2 cm noise, treated as white by the smoother, is the allowed cost.
     e_on = ate(with_gnss.stamps_ns, with_gnss.T_L_B, with_gnss.truth_stamps_ns, with_gnss.truth_T, "se3")
@@ -113,3 +113,15 @@ def test_gaps_duplicates_disorder_nan_and_a_moving_start(wavy_pier: Path) -> Non
     truth_T = np.array([odometry_pose(s) for s in truth])
     error = ate(stamps, poses, truth_t, truth_T, "first-pose")
     assert error.rmse_m < 0.3, error
+
+
+def test_a_diverged_state_is_recovered_from_without_stopping(wavy_pier: Path) -> None:
+    """A speed limit below the boat's own speed makes every state look diverged: each restart must leave a
+    usable smoother and the run must go on producing a pose per scan."""
+    config = EstimatorConfig(use_gnss=False)
+    config = config.model_copy(update={"health": config.health.model_copy(update={"max_speed_m_s": 0.05})})
+    with open_recording(wavy_pier) as rec:
+        result = run_estimator(rec, config)
+    assert result.stats.recoveries > 10
+    assert len(result.stamps_ns) >= 0.9 * result.stats.scans
+    assert np.all(np.diff(result.stamps_ns) > 0)
