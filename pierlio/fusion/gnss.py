@@ -89,6 +89,16 @@ def screen(fix: GnssFix, params: GnssParams, aligning: bool) -> tuple[FloatArray
     return cov + params.sigma_floor_m**2 * np.eye(3), ACCEPTED
 
 
+def correlation_inflation(params: GnssParams, quality: FixQuality, interval_s: float | None) -> float:
+    """The factor on a fix's covariance in the graph: (correlation time / interval since the previous fix),
+    at least 1. Without it the chi-square-consistent but shared error of a run of fixes (a float solution's
+    0.3 m for seconds at a deck's edge) is averaged as if independent, and pulls a LiDAR-degenerate
+    estimate by all of it. The gate still judges each fix by its own covariance."""
+    if interval_s is None or not interval_s > 0.0:
+        return 1.0
+    return max(1.0, params.correlation.of(quality) / interval_s)
+
+
 def measurement(fix: GnssFix, cov: FloatArray, datum: Datum) -> GnssMeasurement:
     p = geodetic_to_enu([fix.lat_deg, fix.lon_deg, fix.height_m], datum)
     return GnssMeasurement(fix.stamp_ns, np.asarray(p, dtype=np.float64), cov, fix.quality)

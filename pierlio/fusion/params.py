@@ -105,6 +105,22 @@ class DatumConfig(StrictModel):
         return Datum(self.lat_deg, self.lon_deg, self.h_m)
 
 
+class CorrelationTimes(StrictModel):
+    """How long a receiver's error stays the same, per solution quality: multipath and a float ambiguity
+    change over tens of seconds, atmospheric residuals of a single-point fix over minutes. Fixes closer
+    together than this are not independent measurements."""
+
+    rtk_fixed_s: float = Field(2.0, ge=0.0)
+    rtk_float_s: float = Field(20.0, ge=0.0)
+    dgnss_s: float = Field(30.0, ge=0.0)
+    single_s: float = Field(60.0, ge=0.0)
+
+    def of(self, quality: FixQuality) -> float:
+        times = {FixQuality.RTK_FIXED: self.rtk_fixed_s, FixQuality.RTK_FLOAT: self.rtk_float_s,
+                 FixQuality.DGNSS: self.dgnss_s}  # fmt: skip
+        return times.get(quality, self.single_s)
+
+
 class GnssParams(StrictModel):
     """Which fixes are used, how they are gated and weighted, and how T_ENU_L is created."""
 
@@ -132,6 +148,9 @@ class GnssParams(StrictModel):
     enu_yaw_sigma_rad: float = Field(3.0, gt=0.0)
     enu_position_sigma_m: float = Field(100.0, gt=0.0)
     datum: DatumConfig | None = None  # None: the first usable fix
+    # Each fix's weight in the graph is divided by (correlation time / fix interval), so that one
+    # correlation time of fixes carries the information of one fix, not of all of them.
+    correlation: CorrelationTimes = CorrelationTimes()
 
     @property
     def min_fix_quality(self) -> FixQuality:

@@ -30,6 +30,7 @@ class Buffered:
     dt_s: float
     lever_B: FloatArray
     meas: GnssMeasurement
+    inflation: float = 1.0  # on the covariance in the factor (time-correlated errors), not in the gate
 
 
 @dataclass

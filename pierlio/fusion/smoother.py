@@ -52,6 +52,7 @@ class Smoother:
         self._new_factors = gtsam.NonlinearFactorGraph()
         self._new_values = gtsam.Values()
         self._book = Book(datum=None if self.params.gnss.datum is None else self.params.gnss.datum.datum())
+        self._last_fix_ns: int | None = None  # of the previous fix offered: the interval for the inflation
         self._committed = self._book.copy()
         self._enu_committed = False
         self._correction = False  # a loop or the alignment is pending: iterate more
@@ -176,8 +177,11 @@ class Smoother:
         omega_B, rate_age_s = self._body_rate(k)
         arm = float(np.linalg.norm(self.p_B_antenna))
         extrapolation = g.extrapolation_covariance(self.params.gnss, arm, dt_s, rate_age_s)
+        interval_s = None if self._last_fix_ns is None else (fix.stamp_ns - self._last_fix_ns) / 1e9
+        self._last_fix_ns = fix.stamp_ns
         item = Buffered(k, dt_s, g.lever_arm(self.p_B_antenna, omega_B, dt_s),
-                         g.measurement(fix, cov + extrapolation, self._book.datum))  # fmt: skip
+                        g.measurement(fix, cov + extrapolation, self._book.datum),
+                        g.correlation_inflation(self.params.gnss, fix.quality, interval_s))  # fmt: skip
         if not self._book.has_enu:
             return self._buffer_for_alignment(item)
         if not self._enu_committed:  # aligned in the pending batch: no covariance to gate against yet
@@ -201,9 +205,12 @@ class Smoother:
         return np.asarray(gtsam.Rot3.Logmap(R_j.between(R_k)), dtype=np.float64) / span_s, 0.5 * span_s
 
     def _gnss_factor(self, item: Buffered, robust_kernel: bool) -> gtsam.CustomFactor:
-        noise = gaussian(item.meas.cov_ENU_m2)
+        """The factor as added (``robust_kernel``: the kernel on the correlation-inflated covariance), or the
+        plain single-fix factor the gate judges the innovation with."""
         if robust_kernel:
-            noise = robust(self.params.gnss.kernel, noise)
+            noise = robust(self.params.gnss.kernel, gaussian(item.meas.cov_ENU_m2 * item.inflation))
+        else:
+            noise = gaussian(item.meas.cov_ENU_m2)
         return g.gnss_factor((X(item.k), V(item.k), E), item.meas.p_ENU_m, item.lever_B, item.dt_s, noise)
 
     def _buffer_for_alignment(self, item: Buffered) -> g.Decision:
@@ -383,6 +390,12 @@ class Smoother:
         pending = self._new_values.exists(key)
         v = self._new_values.atVector(key) if pending else self._isam.calculateEstimateVector(key)
         return np.asarray(v, dtype=np.float64)
+
+    def scalar(self, key: int) -> float:
+        """A scalar variable's value (e.g. a water level added through ``add_factor``)."""
+        if self._new_values.exists(key):
+            return float(self._new_values.atDouble(key))
+        return float(self._isam.calculateEstimateDouble(key))
 
     def _value_bias(self, key: int) -> gtsam.imuBias.ConstantBias:
         pending = self._new_values.exists(key)

@@ -73,6 +73,9 @@ class SurfaceParams(StrictModel):
 
     enabled: bool = True
     height_sigma_m: float = Field(0.3, gt=0.0)
+    # The level itself is estimated (see fusion/surface.py): a new variable this often, wandering this fast.
+    level_interval_s: float = Field(10.0, gt=0.0)
+    level_walk_m_per_sqrt_s: float = Field(0.005, gt=0.0)  # 0.3 m in an hour: tides
 
 
 class EstimatorConfig(StrictModel):

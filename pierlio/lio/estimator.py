@@ -19,9 +19,8 @@ import time
 from collections import Counter, deque
 from dataclasses import dataclass, field
 
-import gtsam
 import numpy as np
-from gtsam.symbol_shorthand import X
+from gtsam.symbol_shorthand import W
 
 from pierlio.core.errors import NavError, PierlioError
 from pierlio.drivers.types import FixQuality, GnssFix, ImuSample, PointCloud
@@ -29,6 +28,7 @@ from pierlio.fusion.gnss import fix_covariance
 from pierlio.fusion.preintegration import ImuBias, ImuPreintegrator
 from pierlio.fusion.records import KeyframeState
 from pierlio.fusion.smoother import Smoother
+from pierlio.fusion.surface import LevelParams, WaterLevel
 from pierlio.lio import so3
 from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.deskew import ClampedMotion, crop, deskew, reference_time_ns
@@ -113,6 +113,8 @@ class Estimator:
         self._loops = LoopCloser(config.loops, config.keyframes, config.frontend)
         self._last_keyframe: tuple[int, FloatArray] | None = None
         self._finished: list[tuple[int, FloatArray]] = []  # states of smoothers retired by a recovery
+        sp = config.surface
+        self._level = WaterLevel(LevelParams(sp.height_sigma_m, sp.level_interval_s, sp.level_walk_m_per_sqrt_s))
 
     # ---- input -------------------------------------------------------------------------------------------
 
@@ -289,7 +291,7 @@ class Estimator:
             self.stats.lidar_rejected += 1
             self._T_reg_last = guess
         smoother.add_keyframe(k, ref, pim, lidar_between=between)
-        self._surface_prior(smoother, k)
+        self._surface_prior(smoother, k, ref, float(traj.pose_at(ref)[2, 3]))
         self._k = k
         self._update(smoother)
         used, rejected, reasons = self._feed_gnss(smoother, ref)
@@ -306,16 +308,21 @@ class Estimator:
         record.keyframe = keyframe
         self.records.append(record)
 
-    def _surface_prior(self, smoother: Smoother, k: int) -> None:
-        p = self.config.surface
-        if p.enabled:
-            noise = gtsam.noiseModel.Diagonal.Sigmas(np.array([1e3, 1e3, p.height_sigma_m]))
-            smoother.add_factor(gtsam.PoseTranslationPrior3D(X(k), np.zeros(3), noise))
+    def _surface_prior(self, smoother: Smoother, k: int, t_ns: int, z_guess_m: float) -> None:
+        if not self.config.surface.enabled:
+            return
+        j = self._level.current
+        level = None if j is None else smoother.scalar(W(j))
+        factors, values = self._level.factors_for(k, t_ns, z_guess_m, level)
+        for i, factor in enumerate(factors):
+            smoother.add_factor(factor, values if i == 0 else None)
 
     def _update(self, smoother: Smoother) -> None:
         try:
             smoother.update()
+            self._level.committed()
         except PierlioError:
+            self._level.rollback()
             # The failed batch (and the state it added) is gone: continue from the last good state.
             self.stats.smoother_errors += 1
             latest = smoother.latest
@@ -419,6 +426,7 @@ class Estimator:
         fresh = Smoother(self.config.fusion, self.ex.p_B_antenna)
         fresh.initialize(k + 1, state.t_ns + 1, self._T_reg_last, np.zeros(3), state.bias)
         fresh.update()
+        self._level.reset()
         self._smoother, self._k = fresh, k + 1
 
     def _keyed_poses(self) -> tuple[list[int], list[FloatArray]]:

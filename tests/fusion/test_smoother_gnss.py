@@ -12,7 +12,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pierlio.drivers.types import FixQuality, GnssFix
-from pierlio.fusion.params import FusionParams
+from pierlio.fusion.params import CorrelationTimes, FusionParams
 from tests.fusion.synthetic import Result, Run, estimate, gnss_params, make_run, rtk
 
 UNDER_DECK_S = 15.0  # open sky before, under the pier after
@@ -139,3 +139,38 @@ def test_the_datum_is_the_first_usable_fix_and_stale_fixes_are_refused(run: Run)
     )  # fmt: skip
     T = res.smoother.T_ENU_L()
     assert T is not None and abs(_yaw_error_deg(run, T)) < 1.0  # ENU at another origin: the same yaw
+
+
+def _float_spell_after_rtk(run: Run, k: int) -> list[GnssFix]:
+    """RTK until UNDER_DECK_S, then a float solution whose 0.5 m error stays the same for 6 s (a deck edge's
+    multipath) while it claims 0.4 m: each fix alone is consistent, together they are one measurement."""
+    out = []
+    for t in run.fix_times(k):
+        s = run.seconds(t)
+        if s < UNDER_DECK_S:
+            out.append(run.fix(t))
+        elif s < UNDER_DECK_S + 6.0:
+            out.append(run.fix(t, 0.02, 0.02, np.array([0.5, 0.0, 0.0]), FixQuality.RTK_FLOAT, claimed_h_m=0.4))
+    return out
+
+
+def _positions_ENU(res: Result, keys: list[int]) -> np.ndarray:
+    T_ENU_L = res.smoother.T_ENU_L()
+    assert T_ENU_L is not None
+    return np.array([(T_ENU_L @ res.smoother.state(k).T_L_B)[:3, 3] for k in keys])
+
+
+def test_time_correlated_fixes_count_once_not_per_fix(run: Run) -> None:
+    white = gnss_params(correlation=CorrelationTimes(rtk_fixed_s=0.0, rtk_float_s=0.0, dgnss_s=0.0, single_s=0.0))
+    correlated = estimate(run, gnss_params(), _float_spell_after_rtk)
+    naive = estimate(run, white, _float_spell_after_rtk)
+    none = estimate(run, gnss_params(), _open_sky_only)  # RTK, then nothing
+    floats = [d for f, d in correlated.decisions if f.quality == FixQuality.RTK_FLOAT]
+    assert len(floats) >= 25 and all(d.used for d in floats)  # the gate passes every one of them
+    keys = [k for k in none.smoother.keyframes() if run.seconds(int(run.keyframe_ns[k])) >= UNDER_DECK_S]
+    # How far the float spell moved the estimate along its error, against no fixes at all after the RTK.
+    pull_c = _positions_ENU(correlated, keys)[:, 0] - _positions_ENU(none, keys)[:, 0]
+    pull_n = _positions_ENU(naive, keys)[:, 0] - _positions_ENU(none, keys)[:, 0]
+    # Treated as 30 independent fixes the shared 0.5 m drags the estimate toward it; counted as the one
+    # measurement they are, it moves the estimate far less (measured: 72 mm against 1 mm).
+    assert np.abs(pull_c).max() < 0.5 * np.abs(pull_n).max(), (pull_c.max(), pull_n.max())

@@ -51,6 +51,33 @@ def test_under_pier_in_waves_beats_kiss_icp(wavy_pier: Path) -> None:
     assert mine.rmse_m * 1.5 <= theirs.rmse_m, (mine, theirs)
 
 
+@pytest.fixture(scope="module")
+def wavy_quay(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """30 s of the open-sea square beside the quay in 30 cm / 2 s waves: nothing above or below the LiDAR
+    pins the height, and a long wall leaves the motion along it to the IMU."""
+    base = builtin_scenario("open-sea-square")
+    scenario = base.model_copy(
+        update={"duration_s": 30.0, "seed": 11, "waves": WaveSpec(height_m=0.3, period_s=2.0, heading_deg=30.0)}
+    )
+    out = tmp_path_factory.mktemp("estimator") / "quay"
+    record(scenario, load_boat_config(), T200Model.default(), out)
+    return out
+
+
+def test_open_sea_in_waves_beats_kiss_icp_twice(wavy_quay: Path) -> None:
+    with open_recording(wavy_quay) as rec:
+        ours = run_estimator(rec, EstimatorConfig(use_gnss=False))
+    with open_recording(wavy_quay) as rec:
+        peer = run_kiss_icp(rec)
+    mine = ate(ours.stamps_ns, ours.T_L_B, ours.truth_stamps_ns, ours.truth_T, "first-pose")
+    theirs = ate(peer.stamps_ns, peer.T_L_B, peer.truth_stamps_ns, peer.truth_T, "first-pose")
+    # Before the water level was a variable of the graph, the start's heave (the boat starts wherever the
+    # wave has it) offset every height: 0.108 m ATE on a 68 s run, against 0.039 m after (this bag: 0.027
+    # against kiss-icp's 0.29).
+    assert mine.rmse_m <= 0.08, mine
+    assert mine.rmse_m * 2.0 <= theirs.rmse_m, (mine, theirs)
+
+
 def test_gnss_under_the_deck_rejects_corrupted_fixes_and_does_no_harm(wavy_pier: Path) -> None:
     with open_recording(wavy_pier) as rec:
         with_gnss = run_estimator(rec, EstimatorConfig(use_gnss=True))
@@ -62,10 +89,11 @@ def test_gnss_under_the_deck_rejects_corrupted_fixes_and_does_no_harm(wavy_pier:
     assert counts.corrupted > 5  # then under the deck: the receiver reported corrupted fixes
     assert counts.corrupted_rejected_share >= 0.95, counts
     # The trajectory's shape (SE(3)-aligned: GNSS moves L's origin, which first-pose alignment would count);
-    # RTK's own ~1-2 cm noise, treated as white by the smoother, is the allowed cost.
+    # RTK's own ~1-2 cm noise is the allowed cost (measured 0.014 against 0.010 m; was 0.02 apart before the
+    # fixes' time correlation was accounted for).
     e_on = ate(with_gnss.stamps_ns, with_gnss.T_L_B, with_gnss.truth_stamps_ns, with_gnss.truth_T, "se3")
     e_off = ate(without.stamps_ns, without.T_L_B, without.truth_stamps_ns, without.truth_T, "se3")
-    assert e_on.rmse_m <= e_off.rmse_m + 0.02, (e_on, e_off)
+    assert e_on.rmse_m <= e_off.rmse_m + 0.01, (e_on, e_off)
 
 
 def test_gaps_duplicates_disorder_nan_and_a_moving_start(wavy_pier: Path) -> None:

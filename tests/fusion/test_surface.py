@@ -1,0 +1,99 @@
+"""The water level: estimated, not pinned to the start height; a chain that follows a slow tide; its factor's
+Jacobians; and the bookkeeping that rolls back with a failed smoother batch."""
+
+from __future__ import annotations
+
+import math
+
+import gtsam
+import numpy as np
+from gtsam.symbol_shorthand import W, X
+
+from pierlio.fusion.surface import LevelParams, WaterLevel, height_factor
+
+HEAVE_M, PERIOD_S, RATE_HZ = 0.15, 2.0, 10.0
+
+
+def _heave_graph(
+    level: WaterLevel, duration_s: float, tide_m_s: float = 0.0, rate_hz: float = RATE_HZ, rise_sigma_m: float = 5e-3
+) -> tuple[gtsam.Values, np.ndarray]:
+    """States on a regular wave starting on its crest, their relative heights known to ``rise_sigma_m`` (what
+    the IMU and LiDAR give between states), the first state anchored at 0 in L (so the true level is
+    -HEAVE_M)."""
+    n = int(duration_s * rate_hz)
+    t = np.arange(n) / rate_hz
+    z = HEAVE_M * np.cos(2 * math.pi * t / PERIOD_S) + tide_m_s * t - HEAVE_M
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    tight = gtsam.noiseModel.Isotropic.Sigma(6, 1e-3)
+    step = gtsam.noiseModel.Diagonal.Sigmas(np.array([1e-3] * 3 + [1e-3, 1e-3, rise_sigma_m]))
+    graph.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(), tight))
+    for k in range(n):
+        values.insert(X(k), gtsam.Pose3(gtsam.Rot3(), np.array([0.0, 0.0, 0.0])))
+        if k:
+            graph.add(
+                gtsam.BetweenFactorPose3(X(k - 1), X(k), gtsam.Pose3(gtsam.Rot3(), [0, 0, z[k] - z[k - 1]]), step)
+            )
+        factors, new = level.factors_for(k, int(t[k] * 1e9), 0.0, None if k == 0 else 0.0)
+        for f in factors:
+            graph.add(f)
+        values.insert(new)
+    return gtsam.LevenbergMarquardtOptimizer(graph, values).optimize(), z
+
+
+def test_the_level_is_the_mean_water_not_the_start_height() -> None:
+    level = WaterLevel(LevelParams(height_sigma_m=0.3, interval_s=1e9, walk_m_per_sqrt_s=0.002))
+    result, z = _heave_graph(level, 20.0)
+    # Started on a crest: the level sits a wave amplitude below the start, and every height is right.
+    assert abs(result.atDouble(W(0)) - (-HEAVE_M)) < 0.01
+    heights = np.array([result.atPose3(X(k)).translation()[2] for k in range(z.size)])
+    assert np.abs(heights - z).max() < 0.02
+
+
+def test_the_chain_follows_a_slow_tide() -> None:
+    level = WaterLevel(LevelParams(height_sigma_m=0.3, interval_s=10.0, walk_m_per_sqrt_s=0.005))
+    tide = 0.0003  # m/s: about a metre an hour, a strong tide
+    # Relative heights known to 1 mm a step (a LiDAR seeing the deck): 3.5 cm over the 1200 steps.
+    result, _ = _heave_graph(level, 600.0, tide_m_s=tide, rate_hz=2.0, rise_sigma_m=1e-3)
+    assert level.current == 59  # one level per 10 s
+    levels = np.array([result.atDouble(W(j)) for j in range(60)])
+    true_levels = -HEAVE_M + tide * (np.arange(60) * 10.0 + 5.0)  # each level's span's middle
+    np.testing.assert_allclose(levels, true_levels, atol=0.04)
+    assert levels[-1] - levels[0] > 0.12  # it moved with the tide (0.18 m)
+
+
+def test_height_factor_jacobians_match_numerical_ones() -> None:
+    factor = height_factor(0, 0, 0.3)
+    pose = gtsam.Pose3(gtsam.Rot3.RzRyRx(0.3, -0.2, 1.1), np.array([1.0, -2.0, 0.4]))
+    values = gtsam.Values()
+    values.insert(X(0), pose)
+    values.insert(W(0), 0.1)
+    linear = factor.linearize(values)
+    A = linear.jacobian()[0] * 0.3  # undo the whitening by 1/sigma
+    eps = 1e-6
+    numerical = np.zeros(7)
+    base = float(factor.unwhitenedError(values)[0])
+    for i in range(6):
+        xi = np.zeros(6)
+        xi[i] = eps
+        moved = gtsam.Values()
+        moved.insert(X(0), pose.retract(xi))
+        moved.insert(W(0), 0.1)
+        numerical[i] = (float(factor.unwhitenedError(moved)[0]) - base) / eps
+    numerical[6] = -1.0
+    np.testing.assert_allclose(A.ravel(), numerical, atol=1e-5)
+    assert abs(base - 0.3) < 1e-12
+
+
+def test_a_level_opened_in_a_failed_batch_is_forgotten() -> None:
+    level = WaterLevel(LevelParams(height_sigma_m=0.3, interval_s=1.0, walk_m_per_sqrt_s=0.002))
+    _, values = level.factors_for(0, 0, 0.0, None)
+    assert level.current == 0 and values.exists(W(0))
+    level.committed()
+    factors, values = level.factors_for(1, 2_000_000_000, 0.1, 0.0)
+    assert level.current == 1 and values.exists(W(1)) and len(factors) == 2  # the walk and the height
+    level.rollback()
+    assert level.current == 0
+    factors, values = level.factors_for(2, 2_100_000_000, 0.1, 0.0)
+    assert level.current == 1 and values.exists(W(1))  # opened again, in the batch that now carries it
+    level.reset()
+    assert level.current is None
