@@ -22,6 +22,11 @@ class InitParams(StrictModel):
     # The fitted motion must explain the LiDAR positions this well (RMS), or a registration in the window
     # went wrong (waves, a degenerate scene): the window slides on.
     max_fit_rms_m: float = Field(0.05, gt=0.0)
+    # ...and pin gravity's direction this well (1 sigma, from the fit's own information), or an axis the
+    # LiDAR did not constrain left roll or pitch to chance.
+    max_gravity_tilt_sigma_deg: float = Field(0.1, gt=0.0)
+    # A consistent window that does not yet pin the tilt grows up to this long before it slides.
+    max_window_s: float = Field(6.0, ge=0.5, le=60.0)
 
 
 class LoopParams(StrictModel):

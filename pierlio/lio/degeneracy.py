@@ -15,13 +15,18 @@ or than ``min_localizability_share`` of all the matches, is degenerate (the idea
 
 The covariance for a graph factor gives a degenerate direction exactly the weak floor information
 (sigma ``max_sigma_m``) and every other direction at least it, so the graph is never singular and never
-trusts the scan where it saw nothing. Eigenvalues, the condition number and the floor are taken in scaled
-coordinates u = [lever * omega, t] (metres; ``lever`` the matched points' median range).
+trusts the scan where it saw nothing; the registration keeps the prediction along it. Both can be turned
+off (``keep_prior_along_degenerate``: the report is then only reported). Where the bar sits matters and is
+not settled: at 1 aligned point instead of 5, five simulated runs beside the quay and under the pier came
+out 0.01-0.05 m better and one open-sea run that diverged (a scan that just passed the bar moved the pose
+0.18 m along the wall with a 2 cm sigma) did not, but the front end alone then drifts in heave under the
+deck while the map is young (0.14 m). Eigenvalues, the condition number and the floor are taken in
+scaled coordinates u = [lever * omega, t] (metres; ``lever`` the matched points' median range).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -41,6 +46,7 @@ class DegeneracyParams(StrictModel):
     min_localizability: float = Field(5.0, ge=0.0)  # aligned points (weighted) a direction needs...
     min_localizability_share: float = Field(0.01, ge=0.0, lt=1.0)  # ...and this share of all the matches
     max_sigma_m: float = Field(2.0, gt=0.0)  # the sigma of a degenerate direction (in u: metres)
+    keep_prior_along_degenerate: bool = True  # act on the report (see the module's docstring)
 
 
 @dataclass(frozen=True, slots=True)
@@ -124,6 +130,14 @@ def analyse(matches: PlaneMatches, params: DegeneracyParams) -> DegeneracyReport
     needed = max(params.min_localizability, params.min_localizability_share * float(matches.weight.sum()))
     mask = localizability < needed
     return DegeneracyReport(H, evals, lever, directions, localizability, mask)
+
+
+def acting(report: DegeneracyReport, params: DegeneracyParams) -> DegeneracyReport:
+    """The report the registration and the factor act on: as found, or with no direction treated as
+    degenerate when the parameters say not to act on degeneracy."""
+    if params.keep_prior_along_degenerate or not report.degenerate:
+        return report
+    return replace(report, degenerate_mask=np.zeros(6, dtype=bool))
 
 
 def covariance(report: DegeneracyReport, params: DegeneracyParams) -> FloatArray:

@@ -81,13 +81,32 @@ def to_base(xyz_lidar: FloatArray, T_B_lidar: FloatArray) -> FloatArray:
     return np.asarray(xyz_lidar @ T_B_lidar[:3, :3].T + T_B_lidar[:3, 3], dtype=np.float64)
 
 
-def deskew(cloud: PointCloud, T_B_lidar: FloatArray, motion: PointMotion | None, ref_ns: int) -> FloatArray:
-    """(n, 3) the sweep's points in B at ``ref_ns``, each moved by ``motion`` from its own time
-    (``motion`` None: the rigid sweep, i.e. no deskew)."""
+# Points are moved with the motion at their instant rounded to this grid: at most 50 us off, 2.5 mm at
+# 50 m for a 1 rad/s roll (under the VLP-16's range noise), and a few hundred motion queries per sweep
+# instead of one per point (a third of the deskew's cost).
+DESKEW_STEP_NS = 100_000
+_BASIS = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def deskew(
+    cloud: PointCloud, T_B_lidar: FloatArray, motion: PointMotion | None, ref_ns: int, step_ns: int = DESKEW_STEP_NS
+) -> FloatArray:
+    """(n, 3) the sweep's points in B at ``ref_ns``, each moved by ``motion`` from its own time on a grid of
+    ``step_ns`` (0: exactly at its own time); ``motion`` None: the rigid sweep, i.e. no deskew."""
     points_B = to_base(np.asarray(cloud.xyz_m, dtype=np.float64), T_B_lidar)
     if motion is None or len(cloud) == 0:
         return points_B
-    return motion.move_points(np.asarray(cloud.time_ns, dtype=np.int64), points_B, ref_ns)
+    time_ns = np.asarray(cloud.time_ns, dtype=np.int64)
+    if step_ns <= 0:
+        return motion.move_points(time_ns, points_B, ref_ns)
+    t0, t1 = int(time_ns.min()), int(time_ns.max())
+    cell = (time_ns - t0) // step_ns
+    centers = np.minimum(t0 + np.arange(int(cell.max()) + 1, dtype=np.int64) * step_ns + step_ns // 2, t1)
+    # The motion of each grid instant as an affine map, from where it moves the origin and the unit vectors.
+    moved = motion.move_points(np.repeat(centers, 4), np.tile(_BASIS, (centers.size, 1)), ref_ns).reshape(-1, 4, 3)
+    offset = moved[:, 0]
+    A = np.ascontiguousarray((moved[:, 1:] - offset[:, None, :]).transpose(0, 2, 1))
+    return so3.matvec(np.take(A, cell, axis=0), points_B) + np.take(offset, cell, axis=0)
 
 
 class ClampedMotion:

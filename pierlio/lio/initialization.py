@@ -65,6 +65,7 @@ class Initializer:
     result: InitResult | None = None
     attempts: int = 0
     fit_rms_m: float = float("nan")  # position residual of the last gravity fit
+    gravity_tilt_sigma_deg: float = float("nan")  # how well the last fit pinned gravity's direction (1 sigma)
 
     def __post_init__(self) -> None:
         no_lever = self.T_B_imu.copy()
@@ -119,7 +120,14 @@ class Initializer:
         g_L0, v_L0 = self._gravity_and_velocities(poses, stamps, imu, bias)
         g_norm = float(np.linalg.norm(g_L0))
         bad_fit = not self.fit_rms_m <= self.params.max_fit_rms_m
-        if bad_fit or abs(g_norm - self.imu_noise.gravity_m_s2) > self.params.gravity_tolerance_m_s2:
+        # Along a direction the LiDAR cannot see (a long quay wall), the fit's gravity tilts freely: |g| still
+        # comes out right, the roll or pitch does not, and the tilt's leak of gravity runs the velocity away.
+        unobserved = not self.gravity_tilt_sigma_deg <= self.params.max_gravity_tilt_sigma_deg
+        wrong_g = abs(g_norm - self.imu_noise.gravity_m_s2) > self.params.gravity_tolerance_m_s2
+        span_s = (stamps[-1] - stamps[0]) / 1e9
+        if unobserved and not (bad_fit or wrong_g) and span_s < self.params.max_window_s:
+            return  # consistent but not yet pinned: a longer baseline pins the tilt (sigma ~ span^-2.5)
+        if bad_fit or unobserved or wrong_g:
             # Not yet consistent (too little excitation or a bad scan): slide the window and try again.
             self.scans.pop(0)
             return
@@ -169,6 +177,7 @@ class Initializer:
         if not np.all(np.isfinite(x)):
             raise NavError("initialization: the gravity and velocity fit is not finite")
         v0, g = x[:3], x[3:]
+        self.gravity_tilt_sigma_deg = _tilt_sigma_deg(A, g)
         unweighted = np.vstack([np.hstack([np.eye(3) * t[j], np.eye(3) * (0.5 * t[j] ** 2)]) for j in range(1, n)])
         target = np.concatenate([poses[j][:3, 3] - poses[0][:3, 3] - P[j] for j in range(1, n)])
         self.fit_rms_m = float(np.sqrt(np.mean((unweighted @ x - target) ** 2)))
@@ -183,11 +192,24 @@ _SPEED_PRIOR_SIGMA_M_S = 2.0
 _MIN_POSITION_SIGMA_M = 0.01
 
 
+def _tilt_sigma_deg(A: FloatArray, g: FloatArray) -> float:
+    """The 1-sigma uncertainty of gravity's direction from the weighted fit's design matrix: the worst axis
+    of g's covariance across g, over |g|."""
+    H = A.T @ A
+    if np.linalg.cond(H) > 1e14:
+        return float("inf")
+    cov_g = np.linalg.inv(H)[3:, 3:]
+    u = g / max(float(np.linalg.norm(g)), 1e-9)
+    P = np.eye(3) - np.outer(u, u)
+    worst = float(np.max(np.linalg.eigvalsh(P @ cov_g @ P)))
+    return float(np.degrees(np.sqrt(max(worst, 0.0)) / max(float(np.linalg.norm(g)), 1e-9)))
+
+
 def _weak_translation_axes(reg: RegistrationResult) -> FloatArray:
     """(3, k) orthonormal body-frame translation directions the registration did not constrain."""
     if reg.first_scan:
         return np.zeros((3, 0))
-    directions = reg.degeneracy.degenerate_directions[3:, :]
+    directions = reg.weak_directions[3:, :]
     keep = np.linalg.norm(directions, axis=0) > 0.5  # translation-dominated ones
     if not keep.any():
         return np.zeros((3, 0))

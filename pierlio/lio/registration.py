@@ -87,9 +87,11 @@ class RegistrationResult:
     mean_residual_m: float  # mean |point-to-plane residual| of those inliers
     threshold_m: float  # the adaptive threshold sigma used by ICP
     covariance: FloatArray
-    degeneracy: dg.DegeneracyReport
+    degeneracy: dg.DegeneracyReport  # as found (reported)
     first_scan: bool = False
     timing_ms: dict[str, float] = field(default_factory=dict)
+    # (6, k) the directions the pose and the covariance treated as unconstrained (see degeneracy.acting)
+    weak_directions: FloatArray = field(default_factory=lambda: np.zeros((6, 0)))
 
     @property
     def information(self) -> FloatArray:
@@ -161,9 +163,10 @@ class ScanToMap:
         report = dg.analyse(matches, p)
         if not self.params.refine or len(matches) < _MIN_SOURCE_POINTS:
             return T, matches, report
-        T = dg.keep_prior_along(report, T, guess)
+        act = dg.acting(report, p)
+        T = dg.keep_prior_along(act, T, guess)
         for _ in range(self.params.refine_iterations):
-            T = T @ so3.exp_se3(dg.subspace_step(matches.at(T, sigma), report))
+            T = T @ so3.exp_se3(dg.subspace_step(matches.at(T, sigma), act))
         matches = matches.at(T, sigma)
         return T, matches, dg.analyse(matches, p)
 
@@ -188,10 +191,12 @@ class ScanToMap:
         inlier = np.abs(matches.residual_m) < 3 * self.params.degeneracy.planes.point_sigma_m
         share = float(np.sum(inlier)) / max(n_source, 1)
         mean_residual = float(np.mean(np.abs(matches.residual_m[inlier]))) if inlier.any() else float("nan")
-        cov = dg.covariance(report, self.params.degeneracy)
+        act = dg.acting(report, self.params.degeneracy)
+        cov = dg.covariance(act, self.params.degeneracy)
         return RegistrationResult(
-            stamp_ns, T, guess, len(matches), n_source, share, mean_residual, sigma, cov, report, timing_ms=timing
-        )
+            stamp_ns, T, guess, len(matches), n_source, share, mean_residual, sigma, cov, report, timing_ms=timing,
+            weak_directions=act.degenerate_directions,
+        )  # fmt: skip
 
 
 def _ms(tic: float) -> float:

@@ -99,3 +99,22 @@ def test_constant_velocity_is_exact_for_a_constant_twist() -> None:
     np.testing.assert_allclose(deskew(cloud, np.eye(4), None, ref), to_base(seen_B, np.eye(4)))
     with pytest.raises(NavError, match="time order"):
         ConstantVelocity(pose(0), 5, pose(0), 5)
+
+
+def test_the_time_grid_moves_points_as_their_own_instants_do() -> None:
+    """Deskewing on the 100 us grid against each point's exact instant, in a hard case: a 1 rad/s roll and
+    1 m/s over the sweep, points out to 60 m."""
+    rng = np.random.default_rng(3)
+    n = 30_000
+    time_ns = np.sort(rng.integers(0, 100_000_000, n)).astype(np.int64) + 5 * SECOND_NS
+    xyz = rng.uniform(-60.0, 60.0, (n, 3))
+    cloud = _cloud(xyz, time_ns)
+    T_b = so3.transform(so3.exp_so3(np.array([0.1, 0.0, 0.0])), np.array([0.1, 0.0, 0.0]))
+    motion = ConstantVelocity(np.eye(4), 4_900_000_000, T_b, 5_000_000_000)  # 1 rad/s roll, 1 m/s
+    ref = reference_time_ns(cloud)
+    exact = deskew(cloud, np.eye(4), motion, ref, step_ns=0)
+    grid = deskew(cloud, np.eye(4), motion, ref)
+    worst = float(np.linalg.norm(grid - exact, axis=1).max())
+    # Bound: half a step of rotation at the farthest point, 50 us x 1 rad/s x 104 m = 5.2 mm.
+    assert worst < 5.3e-3, worst
+    assert worst > 0.0  # the grid is really used
