@@ -9,6 +9,7 @@ from rich.console import Console
 
 from pierlio.app.decode import decode_app
 from pierlio.app.inspect_cmd import inspect
+from pierlio.app.live_cmd import live
 from pierlio.app.replay_cmd import replay
 from pierlio.app.run_cmd import run
 from pierlio.app.run_cmds import decay, table2
@@ -29,6 +30,7 @@ app.command()(simulate)
 app.command()(inspect)
 app.command()(replay)
 app.command()(run)
+app.command()(live)
 
 err_console = Console(stderr=True)
 

@@ -27,6 +27,9 @@ NODE_TYPES = (
     "diagnostic_msgs/msg/DiagnosticArray",
     "std_msgs/msg/String",
     "velodyne_msgs/msg/VelodyneScan",
+    "std_msgs/msg/Empty",  # /mission/start, /mission/stop
+    "std_msgs/msg/Bool",  # /estop
+    "std_msgs/msg/Float64MultiArray",  # /thrust_command
 )
 
 
@@ -92,6 +95,14 @@ def message(msgtype: str, seed: int = 7) -> Any:
     if msgtype == "velodyne_msgs/msg/VelodyneScan":
         packets = rng.integers(0, 256, (76, 1206), dtype=np.uint8)
         return convert.packets_to_msg(stamp, packets, stamp + np.arange(76) * 1_327_000, "velodyne")
+    if msgtype == "std_msgs/msg/Empty":
+        return t["std_msgs/msg/Empty"]()
+    if msgtype == "std_msgs/msg/Bool":
+        return t["std_msgs/msg/Bool"](data=True)
+    if msgtype == "std_msgs/msg/Float64MultiArray":
+        dim = t["std_msgs/msg/MultiArrayDimension"](label="thruster", size=4, stride=4)
+        layout = t["std_msgs/msg/MultiArrayLayout"](dim=[dim], data_offset=0)
+        return t["std_msgs/msg/Float64MultiArray"](layout=layout, data=rng.normal(size=4) * 10.0)
     raise KeyError(msgtype)
 
 
