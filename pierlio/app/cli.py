@@ -7,7 +7,9 @@ import sys
 import typer
 from rich.console import Console
 
+from pierlio.app.bench_cmd import bench_app
 from pierlio.app.decode import decode_app
+from pierlio.app.demo_cmd import demo
 from pierlio.app.inspect_cmd import inspect
 from pierlio.app.live_cmd import live
 from pierlio.app.replay_cmd import replay
@@ -24,6 +26,8 @@ app = typer.Typer(
     add_completion=False,
 )
 app.add_typer(decode_app, name="decode")
+app.add_typer(bench_app, name="bench")
+app.command()(demo)
 app.command()(table2)
 app.command()(decay)
 app.command()(simulate)

@@ -1,0 +1,185 @@
+"""The estimators a benchmark compares, each behind one small adapter from a recording to an `EstimateRun`.
+
+Every adapter reads the same recording through the same reader and returns base_link poses in its own
+local frame L plus the recording's ground truth, so that the metrics never depend on which estimator ran.
+The adapters are looked up by name inside the worker process (a name pickles; a closure may not).
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pierlio.benchmarks.peers import run_kiss_icp
+from pierlio.core.errors import ConfigError
+from pierlio.core.geodesy import Datum
+from pierlio.drivers.types import GnssFix, OdometrySample, PointCloud
+from pierlio.lio.config import EstimatorConfig
+from pierlio.lio.run import extrinsics_from_recording, run_estimator
+from pierlio.recordings.recording import Recording
+from pierlio.recordings.tf import odometry_pose
+
+FloatArray = np.ndarray
+
+
+@dataclass
+class EstimateRun:
+    """What one estimator made of one recording (poses of base_link in its local frame L)."""
+
+    estimator: str
+    stamps_ns: np.ndarray
+    T_L_B: np.ndarray
+    truth_stamps_ns: np.ndarray
+    truth_T_W_B: np.ndarray
+    processing_s: float  # the estimator's own work, not the bag reading
+    duration_s: float
+    scans: int
+    map_points_L: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    gnss_decisions: list[tuple[GnssFix, bool, str]] = field(default_factory=list)
+    T_ENU_L: FloatArray | None = None
+    datum: Datum | None = None
+    loop_closures: int = 0
+    config: dict[str, object] = field(default_factory=dict)  # what the adapter ran with, for the report
+
+    @property
+    def ms_per_scan(self) -> float:
+        return 1e3 * self.processing_s / self.scans if self.scans else float("nan")
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.duration_s / self.processing_s if self.processing_s > 0 else float("inf")
+
+
+Adapter = Callable[[Recording], EstimateRun]
+
+
+def _ours(name: str, config: EstimatorConfig) -> Adapter:
+    def adapter(recording: Recording) -> EstimateRun:
+        result = run_estimator(recording, config)
+        datum = result.datum if isinstance(result.datum, Datum) else None
+        return EstimateRun(
+            estimator=name,
+            stamps_ns=result.stamps_ns,
+            T_L_B=result.T_L_B,
+            truth_stamps_ns=result.truth_stamps_ns,
+            truth_T_W_B=result.truth_T,
+            processing_s=result.stats.processing_s,
+            duration_s=result.duration_s,
+            scans=result.stats.scans,
+            map_points_L=np.asarray(result.map_points, dtype=np.float64).reshape(-1, 3),
+            gnss_decisions=list(result.gnss_decisions),
+            T_ENU_L=None if result.T_ENU_L is None else np.asarray(result.T_ENU_L),
+            datum=datum,
+            loop_closures=result.stats.loop_closures,
+            config={"deskew": config.deskew, "use_gnss": config.use_gnss, "loops": config.loops.enabled},
+        )
+
+    return adapter
+
+
+def _kiss_icp(recording: Recording) -> EstimateRun:
+    peer = run_kiss_icp(recording)
+    return EstimateRun(
+        estimator="kiss-icp",
+        stamps_ns=peer.stamps_ns,
+        T_L_B=peer.T_L_B,
+        truth_stamps_ns=peer.truth_stamps_ns,
+        truth_T_W_B=peer.truth_T,
+        processing_s=peer.processing_s,
+        duration_s=peer.duration_s,
+        scans=len(peer.stamps_ns),
+        config={"pipeline": "kiss_icp.KissICP", "deskew": "constant velocity", "max_range_m": 60.0},
+    )
+
+
+def _genz_icp(recording: Recording) -> EstimateRun:
+    """genz-icp (a kiss-icp derivative with point-to-plane/point-to-point weighting against degeneracy), fed
+    the same sweeps as kiss-icp with the same range limits and its constant-velocity deskew."""
+    # Imported by name: an optional, untyped package (typed as Any here rather than stubbed).
+    genz: Any = importlib.import_module("genz_icp.genz_icp")
+    genz_config: Any = importlib.import_module("genz_icp.config")
+    data = genz_config.config.DataConfig(max_range=60.0, min_range=1.0, deskew=True)
+    odometry = genz.GenZICP(genz_config.GenZConfig(data=data))
+    T_B_lidar = extrinsics_from_recording(recording).T_B_lidar
+    stamps: list[int] = []
+    poses: list[FloatArray] = []
+    truth_t: list[int] = []
+    truth_T: list[FloatArray] = []
+    spent = 0.0
+    first = last = None
+    for item in recording.measurements():
+        first = item.log_ns if first is None else first
+        last = item.log_ns
+        record = item.record
+        if isinstance(record, OdometrySample):
+            truth_t.append(record.stamp_ns)
+            truth_T.append(odometry_pose(record))
+        if not isinstance(record, PointCloud) or len(record) == 0:
+            continue
+        t = record.time_ns
+        t0, t1 = int(t.min()), int(t.max())
+        tic = time.perf_counter()
+        odometry.register_frame(np.asarray(record.xyz_m, np.float64), (t - t0) / max(t1 - t0, 1))
+        spent += time.perf_counter() - tic
+        stamps.append((t0 + t1) // 2)
+        poses.append(T_B_lidar @ odometry.last_pose @ np.linalg.inv(T_B_lidar))
+    return EstimateRun(
+        estimator="genz-icp",
+        stamps_ns=np.array(stamps, dtype=np.int64),
+        T_L_B=np.array(poses).reshape(-1, 4, 4),
+        truth_stamps_ns=np.array(truth_t, dtype=np.int64),
+        truth_T_W_B=np.array(truth_T).reshape(-1, 4, 4),
+        processing_s=spent,
+        duration_s=((last or 0) - (first or 0)) / 1e9,
+        scans=len(stamps),
+        config={"pipeline": "genz_icp.GenZICP", "deskew": "constant velocity", "max_range_m": 60.0},
+    )
+
+
+def _variant(**update: object) -> EstimatorConfig:
+    base = EstimatorConfig()
+    if "loops" in update:
+        update["loops"] = base.loops.model_copy(update={"enabled": update["loops"]})
+    return base.model_copy(update=update)
+
+
+ESTIMATORS: dict[str, Adapter] = {
+    "ours": _ours("ours", EstimatorConfig()),
+    "ours-no-deskew": _ours("ours-no-deskew", _variant(deskew="none")),
+    "ours-no-gnss": _ours("ours-no-gnss", _variant(use_gnss=False)),
+    "ours-no-loops": _ours("ours-no-loops", _variant(loops=False)),
+    "kiss-icp": _kiss_icp,
+}
+# Peers from PyPI join only where they are installed (genz-icp is a compiled wheel; not every platform has one).
+if importlib.util.find_spec("genz_icp") is not None:
+    ESTIMATORS["genz-icp"] = _genz_icp
+
+
+def estimator_names() -> list[str]:
+    return list(ESTIMATORS)
+
+
+def resolve_estimators(spec: str | None, default: list[str] | None = None) -> list[str]:
+    """A comma-separated list of names (or "all"); an unknown name is one line listing the known ones."""
+    if spec is None:
+        return list(default) if default is not None else estimator_names()
+    names = [s.strip() for s in spec.split(",") if s.strip()]
+    if names == ["all"]:
+        return estimator_names()
+    unknown = [n for n in names if n not in ESTIMATORS]
+    if unknown or not names:
+        raise ConfigError(f"unknown estimator '{(unknown or [spec])[0]}' (available: {', '.join(estimator_names())})")
+    return list(dict.fromkeys(names))
+
+
+def run_adapter(name: str, recording: Recording) -> EstimateRun:
+    """Run the estimator called ``name`` on ``recording``."""
+    if name not in ESTIMATORS:
+        raise ConfigError(f"unknown estimator '{name}' (available: {', '.join(estimator_names())})")
+    return ESTIMATORS[name](recording)
