@@ -68,7 +68,8 @@ def run(
         raise NavError(
             f"{bag}: no pose estimated from {result.stats.scans} scans over {result.duration_s:.1f} s "
             f"(initialization needs {cfg.init.window_s:g} s of sweeps with IMU; dropped: "
-            f"{dict(result.stats.scans_dropped) or 'none'})"
+            f"{dict(result.stats.scans_dropped) or 'none'}; {result.stats.init_attempts} attempts"
+            + (f", the last refused: {result.stats.init_failure})" if result.stats.init_failure else ")")
         )
     summary = write_outputs(result, cfg, out, alignment.value)
     summary.update(gnss_summary(result, scenario, gnss_truth))

@@ -87,6 +87,7 @@ class EstimatorStats:
     loop_candidates: int = 0
     recoveries: int = 0
     init_attempts: int = 0
+    init_failure: str = ""  # why the last initialization attempt was refused
     smoother_errors: int = 0
     processing_s: float = 0.0
 
@@ -235,6 +236,7 @@ class Estimator:
             return
         self._init.add_scan(cloud, self.imu)
         self.stats.init_attempts = self._init.attempts
+        self.stats.init_failure = self._init.last_failure
         if self._init.result is not None:
             self._start_smoother(self._init.result)
 

@@ -66,6 +66,7 @@ class Initializer:
     attempts: int = 0
     fit_rms_m: float = float("nan")  # position residual of the last gravity fit
     gravity_tilt_sigma_deg: float = float("nan")  # how well the last fit pinned gravity's direction (1 sigma)
+    last_failure: str = ""  # why the last attempt was not accepted, for the user
 
     def __post_init__(self) -> None:
         no_lever = self.T_B_imu.copy()
@@ -127,6 +128,7 @@ class Initializer:
         span_s = (stamps[-1] - stamps[0]) / 1e9
         if unobserved and not (bad_fit or wrong_g) and span_s < self.params.max_window_s:
             return  # consistent but not yet pinned: a longer baseline pins the tilt (sigma ~ span^-2.5)
+        self.last_failure = _failure(self, bad_fit, unobserved, g_norm)
         if bad_fit or unobserved or wrong_g:
             # Not yet consistent (too little excitation or a bad scan): slide the window and try again.
             self.scans.pop(0)
@@ -190,6 +192,20 @@ class Initializer:
 
 _SPEED_PRIOR_SIGMA_M_S = 2.0
 _MIN_POSITION_SIGMA_M = 0.01
+
+
+def _failure(init: Initializer, bad_fit: bool, unobserved: bool, g_norm: float) -> str:
+    p = init.params
+    if bad_fit:
+        return f"the motion fit left {init.fit_rms_m:.3f} m RMS against the LiDAR (at most {p.max_fit_rms_m:g})"
+    if unobserved:
+        return (f"gravity's tilt was pinned only to {init.gravity_tilt_sigma_deg:.2f} deg (at most "
+                f"{p.max_gravity_tilt_sigma_deg:g}): the LiDAR saw too little along some direction (a long bare "
+                "wall, open water)")  # fmt: skip
+    if abs(g_norm - init.imu_noise.gravity_m_s2) > p.gravity_tolerance_m_s2:
+        expected = init.imu_noise.gravity_m_s2
+        return f"|g| came out {g_norm:.2f} m/s^2 (expected {expected:g} +- {p.gravity_tolerance_m_s2:g})"
+    return ""
 
 
 def _tilt_sigma_deg(A: FloatArray, g: FloatArray) -> float:

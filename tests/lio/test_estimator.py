@@ -153,3 +153,22 @@ def test_a_diverged_state_is_recovered_from_without_stopping(wavy_pier: Path) ->
     assert result.stats.recoveries > 10
     assert len(result.stamps_ns) >= 0.9 * result.stats.scans
     assert np.all(np.diff(result.stamps_ns) > 0)
+
+
+def test_an_initialization_refusal_says_why() -> None:
+    """The reasons the user reads when no pose comes out (pierlio run prints the last one)."""
+    from types import SimpleNamespace
+    from typing import cast
+
+    from pierlio.fusion.params import ImuNoiseParams
+    from pierlio.lio.config import InitParams
+    from pierlio.lio.initialization import Initializer, _failure
+
+    init = cast(
+        Initializer,
+        SimpleNamespace(params=InitParams(), imu_noise=ImuNoiseParams(), fit_rms_m=0.2, gravity_tilt_sigma_deg=0.4),
+    )
+    assert "0.200 m RMS" in _failure(init, True, False, 9.8)
+    assert "tilt was pinned only to 0.40 deg" in _failure(init, False, True, 9.8)
+    assert "|g| came out 9.20" in _failure(init, False, False, 9.2)
+    assert _failure(init, False, False, 9.80665) == ""
