@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
-OUT ?= results/demo
+OUT ?= results
 
 .PHONY: demo test lint bench clean
 
@@ -18,11 +18,9 @@ $(STAMP): pyproject.toml
 	@touch $@
 
 demo: $(STAMP)
-	$(BIN)/pierlio table2 --out $(OUT)
-	@# The localization job on an embedded default: a simulated run under the pier in 30 cm / 2 s waves.
-	rm -rf $(OUT)/under-pier-bag
-	$(BIN)/pierlio simulate under-pier --out $(OUT)/under-pier-bag --duration 40 --wave-height 0.3 --seed 1
-	$(BIN)/pierlio run $(OUT)/under-pier-bag --out $(OUT)/under-pier-run --no-gnss
+	@# The main job on an embedded default: a simulated mixed run (open sea, under the pier, back) in 30 cm
+	@# waves, our estimator with and without GNSS and plain kiss-icp on it, and the report (OUT/latest/).
+	$(BIN)/pierlio demo --out $(OUT)
 
 lint: $(STAMP)
 	$(BIN)/ruff check pierlio tests tools
