@@ -13,15 +13,23 @@ over the points whose |c_i . d| exceeds ``alignment_min`` (c_i = n_i for transla
 (p_i x n_i) / |p_i x n_i| for rotation). A direction with fewer such points than ``min_localizability``,
 or than ``min_localizability_share`` of all the matches, is degenerate (the idea of X-ICP, Tuna et al. 2023).
 
+A horizontal translation (within 45 deg of the body's horizontal plane) needs only
+``min_localizability_horizontal`` aligned points: beside a quay wall the few fenders and bollards are the
+only thing that sees along it, and that weak but real information is worth keeping. Discarding it (a bar of 5
+there, as for the other directions) let the drift along the wall build into the map unseen: in calm open
+water the estimator could not initialize at all (kiss-icp: 0.33 m ATE on the same bag; with the lower bar
+0.067 m), and on another run the first scan that passed the bar moved the pose 0.18 m with a 2 cm sigma and
+the run diverged (0.064 m with the lower bar). Heave and rotation keep the higher bar: under the deck a
+young map's few deck points otherwise let the front end drift in height. Across runs beside the quay and
+under the pier the lower bar was measured equal or better on most, worse on two (0.040 -> 0.100 m and
+0.038 -> 0.082 m ATE): a trade for never losing the along-wall direction.
+
 The covariance for a graph factor gives a degenerate direction exactly the weak floor information
 (sigma ``max_sigma_m``) and every other direction at least it, so the graph is never singular and never
-trusts the scan where it saw nothing; the registration keeps the prediction along it. Both can be turned
-off (``keep_prior_along_degenerate``: the report is then only reported). Where the bar sits matters and is
-not settled: at 1 aligned point instead of 5, five simulated runs beside the quay and under the pier came
-out 0.01-0.05 m better and one open-sea run that diverged (a scan that just passed the bar moved the pose
-0.18 m along the wall with a 2 cm sigma) did not, but the front end alone then drifts in heave under the
-deck while the map is young (0.14 m). Eigenvalues, the condition number and the floor are taken in
-scaled coordinates u = [lever * omega, t] (metres; ``lever`` the matched points' median range).
+trusts the scan where it saw nothing; the registration keeps the prediction along it
+(``keep_prior_along_degenerate``: off, the report is only reported). Eigenvalues, the condition
+number and the floor are taken in scaled coordinates u = [lever * omega, t] (metres; ``lever`` the
+matched points' median range).
 """
 
 from __future__ import annotations
@@ -45,6 +53,8 @@ class DegeneracyParams(StrictModel):
     alignment_min: float = Field(0.2, gt=0.0, lt=1.0)  # |c . d| below this does not constrain d
     min_localizability: float = Field(5.0, ge=0.0)  # aligned points (weighted) a direction needs...
     min_localizability_share: float = Field(0.01, ge=0.0, lt=1.0)  # ...and this share of all the matches
+    # A horizontal translation needs fewer: see the module's docstring.
+    min_localizability_horizontal: float = Field(1.0, ge=0.0)
     max_sigma_m: float = Field(2.0, gt=0.0)  # the sigma of a degenerate direction (in u: metres)
     keep_prior_along_degenerate: bool = True  # act on the report (see the module's docstring)
 
@@ -100,6 +110,9 @@ class DegeneracyReport:
         return np.array([1.0 / self.lever_m] * 3 + [1.0] * 3)
 
 
+_HORIZONTAL_COS = 0.7  # a translation axis within 45 deg of the body's horizontal plane
+
+
 def information_matrix(matches: PlaneMatches, params: DegeneracyParams) -> FloatArray:
     """(6, 6) H in the xi = [omega, t] order, body frame, as a gtsam Pose3 noise model wants it."""
     return _information(matches.jacobian(), matches.weight, params)
@@ -127,7 +140,10 @@ def analyse(matches: PlaneMatches, params: DegeneracyParams) -> DegeneracyReport
         along = np.abs(contributions @ axes)  # (m, 3)
         counted = np.where(along > params.alignment_min, along, 0.0)
         localizability[block] = matches.weight @ counted
-    needed = max(params.min_localizability, params.min_localizability_share * float(matches.weight.sum()))
+    share_bar = params.min_localizability_share * float(matches.weight.sum())
+    needed = np.full(6, max(params.min_localizability, share_bar))
+    horizontal = np.abs(directions[5, 3:]) < _HORIZONTAL_COS  # translation axes mostly across body z
+    needed[3:][horizontal] = max(params.min_localizability_horizontal, share_bar)
     mask = localizability < needed
     return DegeneracyReport(H, evals, lever, directions, localizability, mask)
 

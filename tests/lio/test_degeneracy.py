@@ -10,7 +10,7 @@ from pierlio.fusion.preintegration import ImuBias
 from pierlio.lio import degeneracy as dg
 from pierlio.lio import so3
 from pierlio.lio.deskew import crop, deskew, reference_time_ns
-from pierlio.lio.planes import match_planes, smallest_eigen
+from pierlio.lio.planes import PlaneMatches, match_planes, smallest_eigen
 from pierlio.lio.propagation import Strapdown
 from pierlio.lio.registration import FrontendParams, ScanToMap
 from tests.lio.scenes import pose, scan_at, scene_points
@@ -144,3 +144,29 @@ def test_the_pier_under_the_deck_is_well_conditioned() -> None:
     # Along the pier (x) as well constrained as across it, to within a factor of three.
     assert sigma[3] < 3 * sigma[4], sigma
     assert np.all(sigma[3:] < 0.05) and np.all(np.degrees(sigma[:3]) < 0.5), sigma
+
+
+def _matches(normals_B: np.ndarray, points_B: np.ndarray) -> PlaneMatches:
+    n = normals_B.shape[0]
+    return PlaneMatches(points_B, points_B, normals_B, np.eye(3), np.zeros(n), np.ones(n), n)
+
+
+def test_a_few_fenders_keep_the_along_wall_translation_but_not_the_heave() -> None:
+    """A quay wall (normals along y) with three fender faces (normals along x) and a floor patch of three
+    points (normals along z): horizontally three aligned points are worth keeping, vertically they are not."""
+    rng = np.random.default_rng(5)
+    wall = np.tile([0.0, 1.0, 0.0], (200, 1))
+    few_x = np.tile([1.0, 0.0, 0.0], (3, 1))
+    few_z = np.tile([0.0, 0.0, 1.0], (3, 1))
+    normals = np.vstack([wall, few_x, few_z])
+    points = rng.uniform(-10.0, 10.0, (normals.shape[0], 3))
+    params = dg.DegeneracyParams(min_localizability_share=0.0)
+    report = dg.analyse(_matches(normals, points), params)
+    translation_axes = report.directions[3:, 3:]
+    degenerate_t = report.degenerate_mask[3:]
+    along_x = np.abs(translation_axes[0]) > 0.9
+    along_z = np.abs(translation_axes[2]) > 0.9
+    assert not degenerate_t[along_x].any()  # 3 >= the horizontal bar of 1
+    assert degenerate_t[along_z].all()  # 3 < the general bar of 5
+    stricter = dg.analyse(_matches(normals, points), params.model_copy(update={"min_localizability_horizontal": 5.0}))
+    assert stricter.degenerate_mask[3:][along_x].all()

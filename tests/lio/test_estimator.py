@@ -78,6 +78,25 @@ def test_open_sea_in_waves_beats_kiss_icp_twice(wavy_quay: Path) -> None:
     assert mine.rmse_m * 2.0 <= theirs.rmse_m, (mine, theirs)
 
 
+def test_calm_open_sea_beside_the_quay_initializes_and_is_no_worse_than_kiss_icp(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> None:
+    """Calm water: nothing excites the IMU, and only the quay's few fenders see along the wall. With those
+    few points thrown away the estimator could not pin gravity's tilt and never initialized."""
+    base = builtin_scenario("open-sea-square")
+    scenario = base.model_copy(update={"duration_s": 30.0, "seed": 9, "waves": WaveSpec(height_m=0.0, period_s=2.0)})
+    bag = tmp_path_factory.mktemp("estimator") / "calm_quay"
+    record(scenario, load_boat_config(), T200Model.default(), bag)
+    with open_recording(bag) as rec:
+        ours = run_estimator(rec, EstimatorConfig(use_gnss=False))
+    with open_recording(bag) as rec:
+        peer = run_kiss_icp(rec)
+    assert len(ours.stamps_ns) >= 0.8 * ours.stats.scans, ours.stats
+    mine = ate(ours.stamps_ns, ours.T_L_B, ours.truth_stamps_ns, ours.truth_T, "first-pose")
+    theirs = ate(peer.stamps_ns, peer.T_L_B, peer.truth_stamps_ns, peer.truth_T, "first-pose")
+    assert mine.rmse_m <= theirs.rmse_m, (mine, theirs)  # measured 0.119 against 0.350 m
+
+
 def test_gnss_under_the_deck_rejects_corrupted_fixes_and_does_no_harm(wavy_pier: Path) -> None:
     with open_recording(wavy_pier) as rec:
         with_gnss = run_estimator(rec, EstimatorConfig(use_gnss=True))
