@@ -74,6 +74,7 @@ class Initializer:
         # Rotation from the gyro, translation at constant velocity: gravity and the accelerometer are unknown.
         self._motion_model = Strapdown(no_lever, gravity_L=np.zeros(3))
         self._strapdown = Strapdown(self.T_B_imu, gravity_L=np.zeros(3))
+        self._increments: dict[tuple[int, int, bytes], tuple[FloatArray, FloatArray]] = {}
 
     def add_scan(self, cloud: PointCloud, imu: ImuBuffer) -> None:
         ref_ns = reference_time_ns(cloud)
@@ -158,13 +159,20 @@ class Initializer:
         t = np.array([(st - stamps[0]) / 1e9 for st in stamps])
         V = np.zeros((n, 3))
         P = np.zeros((n, 3))
+        # Each interval's increment depends only on its own scans (their attitudes are registered once): a
+        # window that slides or grows reuses all but the newest, instead of propagating the window again.
+        self._increments = {key: inc for key, inc in self._increments.items() if key[0] >= stamps[0]}
         for i in range(n - 1):
-            state = NavState(stamps[i], poses[i][:3, :3], np.zeros(3), np.zeros(3))
-            end = self._strapdown.propagate(state, bias, imu.between(stamps[i], stamps[i + 1]), stamps[i + 1])
-            inc = end.state_at(stamps[i + 1])
+            key = (stamps[i], stamps[i + 1], gyro_bias.tobytes())
+            if key not in self._increments:
+                state = NavState(stamps[i], poses[i][:3, :3], np.zeros(3), np.zeros(3))
+                end = self._strapdown.propagate(state, bias, imu.between(stamps[i], stamps[i + 1]), stamps[i + 1])
+                inc = end.state_at(stamps[i + 1])
+                self._increments[key] = (inc.p_L, inc.v_L)
+            dp, dv = self._increments[key]
             dt = t[i + 1] - t[i]
-            P[i + 1] = P[i] + V[i] * dt + inc.p_L
-            V[i + 1] = V[i] + inc.v_L
+            P[i + 1] = P[i] + V[i] * dt + dp
+            V[i + 1] = V[i] + dv
         rows, rhs = [], []
         for j in range(1, n):
             W = _translation_weight(self.scans[j].registration)
