@@ -13,16 +13,18 @@ over the points whose |c_i . d| exceeds ``alignment_min`` (c_i = n_i for transla
 (p_i x n_i) / |p_i x n_i| for rotation). A direction with fewer such points than ``min_localizability``,
 or than ``min_localizability_share`` of all the matches, is degenerate (the idea of X-ICP, Tuna et al. 2023).
 
-A horizontal translation (within 45 deg of the body's horizontal plane) needs only
+A horizontal translation (within 15 deg of the body's horizontal plane) needs only
 ``min_localizability_horizontal`` aligned points: beside a quay wall the few fenders and bollards are the
 only thing that sees along it, and that weak but real information is worth keeping. Discarding it (a bar of 5
 there, as for the other directions) let the drift along the wall build into the map unseen: in calm open
 water the estimator could not initialize at all (kiss-icp: 0.33 m ATE on the same bag; with the lower bar
 0.067 m), and on another run the first scan that passed the bar moved the pose 0.18 m with a 2 cm sigma and
-the run diverged (0.064 m with the lower bar). Heave and rotation keep the higher bar: under the deck a
-young map's few deck points otherwise let the front end drift in height. Across runs beside the quay and
-under the pier the lower bar was measured equal or better on most, worse on two (0.040 -> 0.100 m and
-0.038 -> 0.082 m ATE): a trade for never losing the along-wall direction.
+the run diverged (0.064 m with the lower bar). Heave and rotation keep the higher bar, and so does a
+translation axis that leans toward the vertical (under the deck the weakest one mixes heave and sway: at
+45 deg instead of 15 the filtered, live estimate drifted 0.7 m in height that only smoothing removed).
+Measured on nine simulated runs (calm, 15 and 30 cm waves; quay and pier): the lower bar turned the calm
+open-sea run from no pose into 0.067 m and one divergence into 0.064 m, and cost 0.02-0.07 m ATE on four
+others (worst 0.015 -> 0.086 m): a trade for never losing the along-wall direction.
 
 The covariance for a graph factor gives a degenerate direction exactly the weak floor information
 (sigma ``max_sigma_m``) and every other direction at least it, so the graph is never singular and never
@@ -110,7 +112,7 @@ class DegeneracyReport:
         return np.array([1.0 / self.lever_m] * 3 + [1.0] * 3)
 
 
-_HORIZONTAL_COS = 0.7  # a translation axis within 45 deg of the body's horizontal plane
+_HORIZONTAL_COS = 0.25  # a translation axis within 15 deg of the body's horizontal plane
 
 
 def information_matrix(matches: PlaneMatches, params: DegeneracyParams) -> FloatArray:

@@ -180,6 +180,10 @@ class Estimator:
                 poses.append(so3.transform(Ri, pi))
         return np.array(stamps, dtype=np.int64), np.array(poses).reshape(-1, 4, 4)
 
+    def latest_state(self) -> KeyframeState | None:
+        """The latest optimized state (pose, velocity, bias); None before initialization."""
+        return None if self._smoother is None else self._smoother.state(self._k)
+
     def latest_pose(self, propagate: bool = True) -> tuple[int, FloatArray, FloatArray] | None:
         """(t_ns, T_L_B 4x4, v_L) of the latest optimized state; None before initialization.
 

@@ -173,12 +173,13 @@ class Initializer:
             dt = t[i + 1] - t[i]
             P[i + 1] = P[i] + V[i] * dt + dp
             V[i + 1] = V[i] + dv
-        rows, rhs = [], []
+        rows, rhs, weights = [], [], []
         for j in range(1, n):
             W = _translation_weight(self.scans[j].registration)
             A = np.hstack([np.eye(3) * t[j], np.eye(3) * (0.5 * t[j] ** 2)])
             rows.append(W @ A)
             rhs.append(W @ (poses[j][:3, 3] - poses[0][:3, 3] - P[j]))
+            weights.append(W)
         # A boat's speed is bounded: a weak prior keeps an unobserved axis (a long wall) from taking any value.
         rows.append(np.hstack([np.eye(3), np.zeros((3, 3))]) / _SPEED_PRIOR_SIGMA_M_S)
         rhs.append(np.zeros(3))
@@ -188,9 +189,9 @@ class Initializer:
             raise NavError("initialization: the gravity and velocity fit is not finite")
         v0, g = x[:3], x[3:]
         self.gravity_tilt_sigma_deg = _tilt_sigma_deg(A, g)
-        unweighted = np.vstack([np.hstack([np.eye(3) * t[j], np.eye(3) * (0.5 * t[j] ** 2)]) for j in range(1, n)])
-        target = np.concatenate([poses[j][:3, 3] - poses[0][:3, 3] - P[j] for j in range(1, n)])
-        self.fit_rms_m = float(np.sqrt(np.mean((unweighted @ x - target) ** 2)))
+        m = len(weights)  # the scans' rows, before the speed prior
+        residual = np.array(rows[:m]) @ x - np.array(rhs[:m])
+        self.fit_rms_m = _constrained_rms_m(residual, np.array(weights), self.params.max_fit_rms_m)
         if abs(float(np.linalg.norm(g)) - self.imu_noise.gravity_m_s2) <= self.params.gravity_tolerance_m_s2:
             # The magnitude is known: keep the direction, fix the size, and solve v_0 again with it.
             g = g / np.linalg.norm(g) * self.imu_noise.gravity_m_s2
@@ -200,6 +201,17 @@ class Initializer:
 
 _SPEED_PRIOR_SIGMA_M_S = 2.0
 _MIN_POSITION_SIGMA_M = 0.01
+
+
+def _constrained_rms_m(whitened: FloatArray, weights: FloatArray, sigma_bar_m: float) -> float:
+    """The fit's RMS residual in metres over the axes the LiDAR constrained to better than ``sigma_bar_m``
+    (per scan, in its covariance's eigenbasis): along a weak axis (a long wall) the LiDAR's position is
+    allowed to be poor, and its weight in the fit says so. ``whitened`` (m, 3) are W r per scan."""
+    sigmas = 1.0 / np.linalg.norm(weights, axis=2)  # (m, 3): W's rows are eigenvectors over their sigma
+    kept = sigmas <= sigma_bar_m
+    if not kept.any():
+        return float("inf")
+    return float(np.sqrt(np.mean((whitened * sigmas)[kept] ** 2)))
 
 
 def _failure(init: Initializer, bad_fit: bool, unobserved: bool, g_norm: float) -> str:

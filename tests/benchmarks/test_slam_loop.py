@@ -76,8 +76,11 @@ def test_an_error_in_the_estimate_moves_the_true_path() -> None:
     """Tell the controller it is 0.3 m left of where the estimator says: a controller steering on the estimate
     puts the true boat 0.3 m right of the square, and follows the shifted square as well as the true one."""
     result = _fly(_pool_square(0), offset=(0.0, OFFSET_Y_M))
-    first_leg = (result.truth_S[:, 0] > 0.5) & (result.truth_S[:, 0] < 1.5) & (result.truth_S[:, 1] < 1.0)
-    assert first_leg.sum() > 50
+    # The boat starts on the true line and converges onto the shifted one over the first metre: judge the
+    # leg after that (measured -0.22 m mean over 0.5-1.5 m, the transient included; the estimate's own error
+    # there is 0.302 m, the offset itself).
+    first_leg = (result.truth_S[:, 0] > 1.0) & (result.truth_S[:, 0] < 1.6) & (result.truth_S[:, 1] < 1.0)
+    assert first_leg.sum() > 25
     assert float(np.mean(result.truth_S[first_leg, 1])) == pytest.approx(-OFFSET_Y_M, abs=0.08)
     shifted = Mission(name="shifted", waypoints_m=SQUARE_2M).points() - np.array([0.0, OFFSET_Y_M])
     assert rms(distance_to_polyline(result.truth_S[:, :2], shifted)) <= 0.12
