@@ -2,7 +2,9 @@
 
 ``python -m pierlio.benchmarks.live_latency BAG [--rate X]`` (inside scripts/netns-run: it opens DDS
 participants) starts the node as a process of its own (DDS backend, extrinsics from the bag's /tf_static),
-replays BAG to it from this process, and listens to both /imu/data and /odometry/imu. The latency of one
+replays BAG to it from a third process (``pierlio replay``: serializing a sweep in this process would hold the
+GIL while the probe stamps arrivals, and count as the node's latency), and listens to both /imu/data and
+/odometry/imu. The latency of one
 sample is the arrival of its odometry (matched by header stamp: /odometry/imu carries the IMU sample's
 stamp) minus the arrival of the IMU message itself, both on this process's clock; the transport there and
 back is included. CPU is the node process's user+system time over the replay's wall time (/proc). The queue
@@ -26,7 +28,6 @@ from typing import Any
 import numpy as np
 import yaml
 
-from pierlio.app.replay_cmd import replay_bag
 from pierlio.recordings.convert import stamp_to_ns
 from pierlio.recordings.typestore import IMU, ODOMETRY
 from pierlio.ros.interface import DEFAULT_QOS, natural_qos
@@ -58,9 +59,11 @@ def cpu_seconds(pid: int) -> float:
     return (utime + stime) / _CLK_TCK
 
 
+_CLI = [sys.executable, "-c", "from pierlio.app.cli import main; main()"]
+
+
 def _start_node(config: Path) -> subprocess.Popen[str]:
-    cli = [sys.executable, "-c", "from pierlio.app.cli import main; main()"]
-    proc = subprocess.Popen([*cli, "live", "--config", str(config), "--backend", "dds"], stdout=subprocess.PIPE,
+    proc = subprocess.Popen([*_CLI, "live", "--config", str(config), "--backend", "dds"], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)  # fmt: skip
     assert proc.stdout is not None
     for line in proc.stdout:
@@ -92,25 +95,35 @@ def measure(bag: Path, rate: float = 1.0) -> LatencyReport:
                 if kv.key == "queue_depth":
                     depths.append(int(kv.value))
 
-    with tempfile.TemporaryDirectory() as tmp, DdsBackend("latency_probe") as probe, DdsBackend("player") as player:
+    with tempfile.TemporaryDirectory() as tmp, DdsBackend("latency_probe") as probe:
         config = Path(tmp) / "live.yaml"
         config.write_text(yaml.safe_dump({"pierlio": {"ros__parameters": {"extrinsics": {"from_tf_static": True}}}}))
         probe.subscription("/imu/data", IMU, natural_qos("/imu/data", IMU, "subscriber"), _arrivals(imu_rx))
         probe.subscription("/odometry/imu", ODOMETRY, DEFAULT_QOS, _arrivals(odom_rx))
         probe.subscription("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", DEFAULT_QOS, on_diag)
         node = _start_node(config)
+        player: subprocess.Popen[bytes] | None = None
         try:
             cpu0, wall0 = cpu_seconds(node.pid), time.monotonic()
-            thread = threading.Thread(target=replay_bag, args=(bag, rate, REPLAYED), kwargs={"backend": player})
-            thread.start()
-            while thread.is_alive():
-                probe.spin_once(0.02)
-            wall = time.monotonic() - wall0
+            topics = [a for t in REPLAYED for a in ("--topic", t)]
+            log = Path(tmp) / "replay.log"
+            with log.open("w") as out:
+                player = subprocess.Popen([*_CLI, "replay", str(bag), "--rate", str(rate), *topics], stdout=out,
+                                          stderr=subprocess.STDOUT)  # fmt: skip
+                while player.poll() is None:
+                    probe.spin_once(0.02)
+            if player.returncode != 0:
+                raise RuntimeError(f"pierlio replay failed: {log.read_text()[-500:]}")
+            # The player's start-up is not replay time: the wall time is the span of the IMU's arrivals.
+            wall = (max(imu_rx.values()) - min(imu_rx.values())) / 1e9 if imu_rx else time.monotonic() - wall0
             cpu = cpu_seconds(node.pid) - cpu0
             end = time.monotonic() + 1.0
             while time.monotonic() < end:
                 probe.spin_once(0.02)
         finally:
+            if player is not None and player.poll() is None:
+                player.terminate()
+                player.wait(15)
             node.terminate()
             node.wait(15)
     return _report(imu_rx, odom_rx, depths, cpu, wall)

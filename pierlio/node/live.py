@@ -1,10 +1,13 @@
 """The live node: inputs -> one queue -> the estimator's thread -> outputs, mission and thrusters.
 
 Three kinds of thread, so that no input waits on a scan registration: the backend's spinner runs the
-subscriptions (they only convert and enqueue), the timers (diagnostics, the safety guard) and the
-mission/e-stop topics; driver threads (drivers_in.py) enqueue the same measurements; one estimator thread
-drains the queue in arrival order and publishes what follows from each measurement. The node talks to ROS
-only through ``pierlio.ros.interface.Backend``: rclpy or the DDS backend, it cannot tell which.
+subscriptions (they convert and enqueue), the timers (diagnostics, the safety guard) and the mission/e-stop
+topics; driver threads (drivers_in.py) enqueue the same measurements; one estimator thread drains the queue
+in arrival order and publishes the scan-rate products. The IMU-rate odometry does not wait for it: the
+thread that received an IMU sample carries the latest optimized state through it at once (fast_odometry.py),
+publishes /odometry/imu and odom -> base_link, and steps the mission's controller on that pose. The
+estimator hands over each new optimized state after a scan. The node talks to ROS only through
+``pierlio.ros.interface.Backend``: rclpy or the DDS backend, it cannot tell which.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from pierlio.node.diagnostics import (
     thrust_status,
 )
 from pierlio.node.drivers_in import DriverInputs
+from pierlio.node.fast_odometry import FastOdometry, Propagated, optimized_state
 from pierlio.node.health import Health
 from pierlio.node.inputs import Measurement, RosInputs
 from pierlio.node.mission import MissionRunner
@@ -70,6 +74,7 @@ class LiveNode:
         self.config = load_estimator_config(params)
         self._factory = estimator_factory
         self.estimator: Estimator | None = None
+        self.fast: FastOdometry | None = None  # set with the estimator (it needs the IMU's mounting)
         self.snapshot = EstimatorSnapshot(waiting_for="extrinsics from /tf_static")
         self._tf: dict[str, np.ndarray] = {}
         self.outputs = PoseOutputs(backend, params)
@@ -91,6 +96,7 @@ class LiveNode:
         self._gyro_I = np.zeros(3)
         self._imu_count = 0
         self._last_pose_mono_ns: int | None = None
+        self._scans_seen = 0
         self._records_seen = 0
         self._recoveries_seen = 0
         self._next_path_ns = self._next_map_ns = 0
@@ -126,6 +132,23 @@ class LiveNode:
 
     def _enqueue(self, kind: str, record: Measurement) -> None:
         self.queue.put((kind, record))
+        if isinstance(record, ImuSample):
+            self._fast_imu(record)
+
+    def _fast_imu(self, sample: ImuSample) -> None:
+        """In the thread that received the sample: the pose at it, published, and the controller's step."""
+        fast = self.fast
+        if fast is None or self.snapshot.failed:
+            return
+        try:
+            pose = fast.on_imu(sample)
+            if pose is not None:
+                self._imu_rate(pose, np.asarray(sample.angular_velocity_rad_s, dtype=np.float64))
+        except Exception as err:  # a bug here must stop the thrusters like an estimator failure would
+            self.fast = None  # no pose to steer on from here; the snapshot stays the estimator thread's own
+            reason = f"IMU-rate odometry failed: {type(err).__name__}: {err}"
+            self.health.fault(reason)
+            self.mission.stop(reason)
 
     def _on_estop(self, msg: Any) -> None:
         if bool(msg.data):
@@ -159,29 +182,31 @@ class LiveNode:
             est.add_imu(record)
             self._gyro_I = np.asarray(record.angular_velocity_rad_s, dtype=np.float64)
             self._after(est)
-            self._imu_count += 1
-            if self._imu_count % self.params.rates.imu_odometry_every == 0:
-                self._imu_rate(est)
         elif isinstance(record, PointCloud):
             est.add_scan(record)
             self._after(est)
         elif isinstance(record, GnssFix):
             est.add_gnss(record)
 
-    def _imu_rate(self, est: Estimator) -> None:
-        latest = est.latest_pose(propagate=True)
-        if latest is None:
-            return
-        t_ns, T_L_B, v_L = latest
-        omega_B = self.mission.R_B_imu @ self._gyro_I
-        self.outputs.publish_imu_rate(t_ns, T_L_B, v_L, omega_B)
+    def _imu_rate(self, pose: Propagated, gyro_I: np.ndarray) -> None:
+        self._imu_count += 1
+        if self._imu_count % self.params.rates.imu_odometry_every == 0:
+            self.outputs.publish_imu_rate(pose.t_ns, pose.T_L_B, pose.v_L, self.mission.R_B_imu @ gyro_I)
+        if pose.state_age_ns > self.params.timeouts.pose_s * 1e9:
+            return  # carried by the IMU alone too long (the estimator lags): the guard's pose goes stale
         self._last_pose_mono_ns = time.monotonic_ns()
-        step = self.mission.step(t_ns, T_L_B, v_L, self._gyro_I)
+        step = self.mission.step(pose.t_ns, pose.T_L_B, pose.v_L, gyro_I)
         if step is not None:
-            self.outputs.publish_pose_start(t_ns, step.pose_S, float(T_L_B[2, 3]))
+            self.outputs.publish_pose_start(pose.t_ns, step.pose_S, float(pose.T_L_B[2, 3]))
 
     def _after(self, est: Estimator) -> None:
-        """After a measurement: publish the scan-rate products when a scan was processed."""
+        """After a measurement: hand a new optimized state to the IMU-rate path, publish the scan-rate
+        products when a scan was processed."""
+        if est.stats.scans != self._scans_seen:  # any processed scan may have moved the latest state
+            self._scans_seen = est.stats.scans
+            state = optimized_state(est)
+            if state is not None and self.fast is not None:
+                self.fast.rebase(state)
         if len(est.records) == self._records_seen:
             return
         self._records_seen = len(est.records)
@@ -225,6 +250,8 @@ class LiveNode:
 
     def _fail(self, reason: str) -> None:
         self.snapshot.failed = reason
+        if self.fast is not None:
+            self.fast.reset()
         self.health.fault(f"estimator failure: {reason}")
         self.mission.stop(f"estimator failure: {reason}")
 
@@ -242,6 +269,7 @@ class LiveNode:
 
     def _start_estimator(self, ex: Extrinsics, publish_static: bool) -> None:
         self.estimator = self._factory(self.config, ex)
+        self.fast = FastOdometry(ex.T_B_imu)
         self.mission.R_B_imu = np.asarray(ex.T_B_imu[:3, :3], dtype=np.float64)
         self.snapshot.waiting_for = ""
         self.snapshot.extrinsics = ex.source

@@ -3,8 +3,8 @@
 The start frame S is placed at the estimator's pose at the moment a mission starts (eqs. 9-11), exactly as
 the simulation with SLAM in the loop does (benchmarks/slam_loop.py): the controller steers on the latest
 optimized state carried by the IMU to the newest sample, sway suppression reads the raw gyro turned into
-base_link. A stop (or a finished mission) ends in neutral. Start requests are taken in the estimator's
-thread (the pose lives there); stops act at once from any thread.
+base_link. A stop (or a finished mission) ends in neutral. Start requests are taken in the thread stepping
+the controller (the one receiving the IMU); stops act at once from any thread.
 """
 
 from __future__ import annotations

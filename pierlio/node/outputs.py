@@ -57,7 +57,8 @@ def yaw_quat_wxyz(yaw_rad: float) -> tuple[float, float, float, float]:
 
 
 class PoseOutputs:
-    """Publishers of the pose products; every ``publish_*`` may be called from the estimator's thread."""
+    """Publishers of the pose products: ``publish_imu_rate`` and ``publish_pose_start`` from the thread that
+    received the IMU sample, the others from the estimator's thread (each publisher has one publishing thread)."""
 
     def __init__(self, backend: Backend, params: NodeParams) -> None:
         self._b = backend

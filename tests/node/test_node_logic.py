@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
@@ -15,6 +16,8 @@ from scipy.spatial.transform import Rotation
 
 from pierlio.core.errors import ConfigError
 from pierlio.drivers.types import ImuSample
+from pierlio.fusion.preintegration import ImuBias
+from pierlio.fusion.records import KeyframeState
 from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.estimator import Estimator, EstimatorStats, Extrinsics
 from pierlio.node.clock import ClockMapper
@@ -76,6 +79,16 @@ def test_clock_mapper_takes_the_least_delayed_arrival_and_follows_drift() -> Non
 # -- the node on a fake backend ----------------------------------------------------------------------
 
 
+@dataclass
+class _OneState:
+    """What the node reads of the estimator's smoother: the latest optimized state."""
+
+    latest: KeyframeState
+
+    def state(self, k: int) -> KeyframeState:
+        return self.latest
+
+
 class ScriptedEstimator:
     """Initialized at once at the origin; ``fail`` makes the next measurement raise (a bug, not bad data)."""
 
@@ -85,11 +98,19 @@ class ScriptedEstimator:
         self.gnss_decisions: list[Any] = []
         self.initialized, self.fail = True, False
         self.last_ns = 0
+        self._smoother: _OneState | None = None
+        self._k = 0
 
     def add_imu(self, sample: ImuSample) -> None:
         if self.fail:
             raise RuntimeError("gtsam: indeterminant linear system")
         self.last_ns = sample.stamp_ns
+        # An optimized state at every sample, handed to the IMU-rate path (which steps the controller).
+        self._smoother = _OneState(KeyframeState(0, sample.stamp_ns, np.eye(4), np.zeros(3), ImuBias.zero()))
+        self.stats.scans += 1
+
+    def latest_state(self) -> KeyframeState | None:
+        return None if self._smoother is None else self._smoother.state(self._k)
 
     def latest_pose(self, propagate: bool = True) -> tuple[int, np.ndarray, np.ndarray]:
         return self.last_ns, np.eye(4), np.zeros(3)
@@ -127,8 +148,13 @@ def wait(done: Callable[[], bool], timeout_s: float = 2.0) -> bool:
 
 def start_mission(node: LiveNode, backend: FakeBackend) -> None:
     backend.deliver("/mission/start", backend.store.types["std_msgs/msg/Empty"](structure_needs_at_least_one_member=0))
-    feed_imu(node, backend, 5)
-    assert wait(lambda: node.thrust.state == "armed" and len(backend.sent["/thrust_command"]) > 0)
+    # The IMU-rate path steps the controller once the estimator's thread has handed it a state: keep the IMU coming.
+    for k in range(400):
+        feed_imu(node, backend, 1, t0_ns=10**18 + k * 5_000_000)
+        if node.thrust.state == "armed" and len(backend.sent["/thrust_command"]) > 0:
+            return
+        time.sleep(0.005)
+    raise AssertionError(f"no mission step: {node.mission.status}")
 
 
 def test_estimator_failure_puts_the_thrusters_to_neutral() -> None:
@@ -184,8 +210,12 @@ def test_estop_topic_latches_neutral_and_refuses_a_new_mission() -> None:
         assert node.thrust.state == "estopped" and not node.mission.active  # at once, in the callback
         start_mission_again = backend.store.types["std_msgs/msg/Empty"](structure_needs_at_least_one_member=0)
         backend.deliver("/mission/start", start_mission_again)
-        feed_imu(node, backend, 5, t0_ns=12 * 10**17)
-        assert wait(lambda: "refused" in node.mission.status)
+        for k in range(200):  # the start request is taken at the controller's next step on a fresh pose
+            feed_imu(node, backend, 1, t0_ns=12 * 10**17 + k * 5_000_000)
+            if "refused" in node.mission.status:
+                break
+            time.sleep(0.005)
+        assert "refused" in node.mission.status
         assert node.thrust.state == "estopped"
     finally:
         node.close()
