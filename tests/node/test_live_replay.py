@@ -73,10 +73,13 @@ def test_replay_drives_live_node_odometry_matches_offline(
     assert live_ate.rmse_m < ATE_BOUND_M
     # While the bag played the diagnostics said the estimator was tracking and the IMU input was fine;
     # once it had ended they said the sensors were lost.
-    names = {s.name: s for s in diagnostics[during - 1].status}
+    # (Judged halfway through: the last report before the player exits can fall after the bag's IMU ended,
+    # while the player still waits for its last messages to be acknowledged.)
+    names = {s.name: s for s in diagnostics[during // 2].status}
     assert names["pierlio: estimator"].message in ("tracking", "tracking; the last scan was degenerate")
     values = {kv.key: kv.value for kv in names["pierlio: input imu"].values}
-    assert int(values["received"]) > 4000 and values["malformed"] == "0"
+    assert int(values["received"]) > 1000 and values["malformed"] == "0"
     last = {s.name: s for s in diagnostics[-1].status}
+    assert int({kv.key: kv.value for kv in last["pierlio: input imu"].values}["received"]) > 4000
     assert last["pierlio: estimator"].message == "cannot estimate: imu, lidar lost"
     assert last["pierlio: input imu"].level == 2 and "silent for" in last["pierlio: input imu"].message

@@ -98,8 +98,13 @@ def test_replay_delivers_every_message_in_order_on_time(bag: Path) -> None:
     assert player.returncode == 0, err
     assert "/velodyne_packets" in out and "replayed (1 pass)" in out
 
-    # Every message, in the bag's order, unchanged (payloads arrive padded to 4 bytes, as on any rmw).
-    assert [(topic, data) for _, topic, data in arrivals] == [(topic, pad4(data)) for _, topic, data in recorded]
+    # Every message, in the bag's order on each topic, unchanged (payloads arrive padded to 4 bytes, as on any
+    # rmw). Across topics DDS promises no order (separate writers; a loaded listener may take two readers'
+    # samples in either order): that the whole stream keeps the bag's timing is the check below.
+    for topic in SENSOR_TOPICS:
+        got = [data for _, t, data in arrivals if t == topic]
+        assert got == [pad4(data) for _, t, data in recorded if t == topic], topic
+    assert len(arrivals) == len(recorded)
 
     # Timing: each arrival against its recorded log time, both from the first message; the jitter is that
     # error less its median (a constant offset, e.g. the first message's shorter path, is not jitter).
