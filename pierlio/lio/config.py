@@ -94,3 +94,6 @@ class EstimatorConfig(StrictModel):
     surface: SurfaceParams = SurfaceParams()
     deskew: Literal["imu", "none"] = "imu"
     use_gnss: bool = True
+    # IMU history kept behind the latest state (a live node runs for hours); None keeps it all, which the
+    # offline IMU-rate trajectory (trajectory_imu.tum) needs from start to end.
+    imu_history_s: float | None = Field(None, gt=1.0)

@@ -308,6 +308,7 @@ class Estimator:
             self._loops.consider(k, ref, points)
             loop = self._close_loop(smoother, k, points, state.T_L_B)
         self._check_divergence(smoother, state)
+        self._trim_imu(prev.t_ns)
         self.stats.states += 1
         record = self._record(ref, k, reg, healthy, reason, (time.perf_counter() - tic) * 1e3)
         record.gnss_used, record.gnss_rejected, record.gnss_reasons, record.loop_closure = used, rejected, reasons, loop
@@ -322,6 +323,11 @@ class Estimator:
         factors, values = self._level.factors_for(k, t_ns, z_guess_m, level)
         for i, factor in enumerate(factors):
             smoother.add_factor(factor, values if i == 0 else None)
+
+    def _trim_imu(self, t_ns: int) -> None:
+        history = self.config.imu_history_s
+        if history is not None:
+            self.imu.trim_before(t_ns - int(history * 1e9))
 
     def _update(self, smoother: Smoother) -> None:
         try:

@@ -49,13 +49,16 @@ EstimatorFactory = Callable[[EstimatorConfig, Extrinsics], Estimator]
 _GUARD_HZ = 20.0
 _IDLE_WAIT_S = 0.05
 EMPTY, BOOL = "std_msgs/msg/Empty", "std_msgs/msg/Bool"
+LIVE_IMU_HISTORY_S = 60.0
 
 
 def load_estimator_config(params: NodeParams) -> EstimatorConfig:
     from pathlib import Path
 
     cfg = load_model(EstimatorConfig, Path(params.estimator_config)) if params.estimator_config else EstimatorConfig()
-    return cfg.model_copy(update={"use_gnss": params.use_gnss and cfg.use_gnss})
+    # A node runs for hours: keep a minute of IMU history unless the configuration says otherwise.
+    history = cfg.imu_history_s if cfg.imu_history_s is not None else LIVE_IMU_HISTORY_S
+    return cfg.model_copy(update={"use_gnss": params.use_gnss and cfg.use_gnss, "imu_history_s": history})
 
 
 def extrinsics_from_params(params: NodeParams) -> Extrinsics:

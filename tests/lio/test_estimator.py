@@ -191,3 +191,27 @@ def test_an_initialization_refusal_says_why() -> None:
     assert "tilt was pinned only to 0.40 deg" in _failure(init, False, True, 9.8)
     assert "|g| came out 9.20" in _failure(init, False, False, 9.2)
     assert _failure(init, False, False, 9.80665) == ""
+
+
+def test_a_live_run_keeps_a_bounded_imu_history(wavy_pier: Path) -> None:
+    """With imu_history_s the buffer holds that much behind the latest state, however long the run."""
+    with open_recording(wavy_pier) as rec:
+        estimator = Estimator(EstimatorConfig(use_gnss=False, imu_history_s=3.0), extrinsics_from_recording(rec))
+        longest = 0
+        truth: list[OdometrySample] = []
+        for item in rec.measurements():
+            if isinstance(item.record, ImuSample):
+                estimator.add_imu(item.record)
+            elif isinstance(item.record, PointCloud):
+                estimator.add_scan(item.record)
+                if estimator.initialized:
+                    longest = max(longest, len(estimator.imu))
+            elif isinstance(item.record, OdometrySample):
+                truth.append(item.record)
+    estimator.finish()
+    assert estimator.imu.stats.trimmed > 2000  # 30 s at 200 Hz, most of it gone
+    assert longest <= 200 * 3.5, longest  # 3 s behind the previous state, plus the scan in hand
+    stamps, poses = estimator.trajectory()
+    truth_t = np.array([t.stamp_ns for t in truth], dtype=np.int64)
+    truth_T = np.array([odometry_pose(t) for t in truth])
+    assert ate(stamps, poses, truth_t, truth_T, "first-pose").rmse_m <= 0.10
