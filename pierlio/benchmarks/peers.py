@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 from kiss_icp.config import KISSConfig
@@ -38,12 +39,25 @@ class PeerResult:
         return self.duration_s / self.processing_s if self.processing_s > 0 else float("inf")
 
 
+class SweepOdometry(Protocol):
+    """kiss-icp's pipeline interface, shared by its derivatives (genz-icp): one sweep at a time, per-point
+    times normalized to the sweep, the LiDAR's pose after it."""
+
+    last_pose: FloatArray
+
+    def register_frame(self, frame: FloatArray, timestamps: FloatArray) -> Any: ...
+
+
 def run_kiss_icp(recording: Recording, max_range_m: float = 60.0, min_range_m: float = 1.0) -> PeerResult:
     """kiss-icp's own pipeline on every sweep of ``recording`` (deskew on, default config otherwise)."""
-    T_B_lidar = extrinsics_from_recording(recording).T_B_lidar
     config = KISSConfig(data=DataConfig(max_range=max_range_m, min_range=min_range_m, deskew=True))
     config.mapping.voxel_size = max_range_m / 100.0
-    odometry = KissICP(config)
+    return run_sweep_odometry(recording, "kiss-icp", KissICP(config))
+
+
+def run_sweep_odometry(recording: Recording, name: str, odometry: SweepOdometry) -> PeerResult:
+    """A kiss-icp-style pipeline on every sweep of ``recording``, its poses re-expressed in base_link."""
+    T_B_lidar = extrinsics_from_recording(recording).T_B_lidar
     stamps: list[int] = []
     poses: list[FloatArray] = []
     truth_t: list[int] = []
@@ -68,7 +82,7 @@ def run_kiss_icp(recording: Recording, max_range_m: float = 60.0, min_range_m: f
         stamps.append((t0 + t1) // 2)
         poses.append(T_B_lidar @ odometry.last_pose @ np.linalg.inv(T_B_lidar))
     return PeerResult(
-        name="kiss-icp",
+        name=name,
         stamps_ns=np.array(stamps, dtype=np.int64),
         T_L_B=np.array(poses).reshape(-1, 4, 4),
         truth_stamps_ns=np.array(truth_t, dtype=np.int64),

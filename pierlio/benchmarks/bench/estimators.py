@@ -9,21 +9,19 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from pierlio.benchmarks.peers import run_kiss_icp
+from pierlio.benchmarks.peers import PeerResult, run_kiss_icp, run_sweep_odometry
 from pierlio.core.errors import ConfigError
 from pierlio.core.geodesy import Datum
-from pierlio.drivers.types import GnssFix, OdometrySample, PointCloud
+from pierlio.drivers.types import GnssFix
 from pierlio.lio.config import EstimatorConfig
-from pierlio.lio.run import extrinsics_from_recording, run_estimator
+from pierlio.lio.run import run_estimator
 from pierlio.recordings.recording import Recording
-from pierlio.recordings.tf import odometry_pose
 
 FloatArray = np.ndarray
 
@@ -83,10 +81,9 @@ def _ours(name: str, config: EstimatorConfig) -> Adapter:
     return adapter
 
 
-def _kiss_icp(recording: Recording) -> EstimateRun:
-    peer = run_kiss_icp(recording)
+def _peer(peer: PeerResult, pipeline: str) -> EstimateRun:
     return EstimateRun(
-        estimator="kiss-icp",
+        estimator=peer.name,
         stamps_ns=peer.stamps_ns,
         T_L_B=peer.T_L_B,
         truth_stamps_ns=peer.truth_stamps_ns,
@@ -94,8 +91,12 @@ def _kiss_icp(recording: Recording) -> EstimateRun:
         processing_s=peer.processing_s,
         duration_s=peer.duration_s,
         scans=len(peer.stamps_ns),
-        config={"pipeline": "kiss_icp.KissICP", "deskew": "constant velocity", "max_range_m": 60.0},
+        config={"pipeline": pipeline, "deskew": "constant velocity", "max_range_m": 60.0},
     )
+
+
+def _kiss_icp(recording: Recording) -> EstimateRun:
+    return _peer(run_kiss_icp(recording), "kiss_icp.KissICP")
 
 
 def _genz_icp(recording: Recording) -> EstimateRun:
@@ -106,40 +107,7 @@ def _genz_icp(recording: Recording) -> EstimateRun:
     genz_config: Any = importlib.import_module("genz_icp.config")
     data = genz_config.config.DataConfig(max_range=60.0, min_range=1.0, deskew=True)
     odometry = genz.GenZICP(genz_config.GenZConfig(data=data))
-    T_B_lidar = extrinsics_from_recording(recording).T_B_lidar
-    stamps: list[int] = []
-    poses: list[FloatArray] = []
-    truth_t: list[int] = []
-    truth_T: list[FloatArray] = []
-    spent = 0.0
-    first = last = None
-    for item in recording.measurements():
-        first = item.log_ns if first is None else first
-        last = item.log_ns
-        record = item.record
-        if isinstance(record, OdometrySample):
-            truth_t.append(record.stamp_ns)
-            truth_T.append(odometry_pose(record))
-        if not isinstance(record, PointCloud) or len(record) == 0:
-            continue
-        t = record.time_ns
-        t0, t1 = int(t.min()), int(t.max())
-        tic = time.perf_counter()
-        odometry.register_frame(np.asarray(record.xyz_m, np.float64), (t - t0) / max(t1 - t0, 1))
-        spent += time.perf_counter() - tic
-        stamps.append((t0 + t1) // 2)
-        poses.append(T_B_lidar @ odometry.last_pose @ np.linalg.inv(T_B_lidar))
-    return EstimateRun(
-        estimator="genz-icp",
-        stamps_ns=np.array(stamps, dtype=np.int64),
-        T_L_B=np.array(poses).reshape(-1, 4, 4),
-        truth_stamps_ns=np.array(truth_t, dtype=np.int64),
-        truth_T_W_B=np.array(truth_T).reshape(-1, 4, 4),
-        processing_s=spent,
-        duration_s=((last or 0) - (first or 0)) / 1e9,
-        scans=len(stamps),
-        config={"pipeline": "genz_icp.GenZICP", "deskew": "constant velocity", "max_range_m": 60.0},
-    )
+    return _peer(run_sweep_odometry(recording, "genz-icp", odometry), "genz_icp.GenZICP")
 
 
 def _variant(**update: object) -> EstimatorConfig:
