@@ -21,6 +21,7 @@ from evo.core.trajectory import PoseTrajectory3D
 
 from pierlio.benchmarks.ate import MetricsError, interpolate_poses
 from pierlio.benchmarks.bench.drift import Segment
+from pierlio.benchmarks.bench.results import ClassMetrics
 from pierlio.core.geodesy import Datum, geodetic_to_enu
 from pierlio.drivers.types import FixQuality, GnssFix
 from pierlio.sim.scenario import Scenario
@@ -38,16 +39,6 @@ class Span:
     t0_ns: int
     t1_ns: int
     label: str
-
-
-@dataclass(frozen=True)
-class ClassResult:
-    poses: int
-    ate_rmse_m: float | None
-    drift_median_pct: float | None
-    segments: int
-    fixes_used: int
-    fixes_rejected: int
 
 
 def scenario_of(data: dict[str, object] | None) -> Scenario | None:
@@ -139,7 +130,7 @@ def class_results(
     errors_m: FloatArray,
     segs: Sequence[Segment],
     decisions: Sequence[tuple[GnssFix, bool, str]],
-) -> dict[str, ClassResult]:
+) -> dict[str, ClassMetrics]:
     """Per class present in ``spans``: ATE over its poses, median segment drift, fixes used / rejected."""
     pose_class = label_at(spans, error_stamps_ns)
     mid = np.array([(s.t0_ns + s.t1_ns) // 2 for s in segs], dtype=np.int64)
@@ -147,14 +138,14 @@ def class_results(
     fix_class = label_at(spans, np.array([f.stamp_ns for f, _, _ in decisions], dtype=np.int64))
     used = np.array([u for _, u, _ in decisions], dtype=bool)
     drift = np.array([s.drift_pct for s in segs], dtype=np.float64)
-    out: dict[str, ClassResult] = {}
+    out: dict[str, ClassMetrics] = {}
     for name in CLASSES:
         if not any(span.label == name for span in spans):
             continue
         e = errors_m[pose_class == name]
         d = drift[seg_class == name]
         f = fix_class == name
-        out[name] = ClassResult(
+        out[name] = ClassMetrics(
             poses=int(e.size),
             ate_rmse_m=float(np.sqrt(np.mean(e**2))) if e.size else None,
             drift_median_pct=float(np.median(d)) if d.size else None,

@@ -317,47 +317,17 @@ def _failures_md(results: Results) -> list[str]:
     return ["## Failed runs", "", *_table(("bag", "estimator", "error"), rows), ""]
 
 
+_RUN_COLUMNS = (
+    "bag", "estimator", "ok", "error", "scans", "duration_s", "processing_s", "ms_per_scan", "realtime_factor",
+    "ate_rmse_m", "end_error_pct", "gnss_used", "gnss_rejected", "loop_closures",
+)  # fmt: skip
+
+
 def _write_csvs(folder: Path, results: Results) -> None:
     _csv(
         folder / "runs.csv",
-        (
-            "bag",
-            "estimator",
-            "ok",
-            "error",
-            "scans",
-            "duration_s",
-            "processing_s",
-            "ms_per_scan",
-            "realtime_factor",
-            "ate_rmse_m",
-            "end_error_pct",
-            "gnss_used",
-            "gnss_rejected",
-            "loop_closures",
-        ),
-        (
-            [
-                getattr(r, k)
-                for k in (
-                    "bag",
-                    "estimator",
-                    "ok",
-                    "error",
-                    "scans",
-                    "duration_s",
-                    "processing_s",
-                    "ms_per_scan",
-                    "realtime_factor",
-                    "ate_rmse_m",
-                    "end_error_pct",
-                    "gnss_used",
-                    "gnss_rejected",
-                    "loop_closures",
-                )
-            ]
-            for r in results.runs
-        ),
+        _RUN_COLUMNS,
+        ([getattr(r, k) for k in _RUN_COLUMNS] for r in results.runs),
     )
     _csv(
         folder / "segments.csv",

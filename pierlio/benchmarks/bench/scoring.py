@@ -25,7 +25,6 @@ from pierlio.benchmarks.bench.gnss_bench import (
     pose_errors,
 )
 from pierlio.benchmarks.bench.results import (
-    ClassMetrics,
     DriftCurveData,
     GnssMarkData,
     GnssRow,
@@ -98,7 +97,7 @@ def score_run(
                 )
                 for s, c in zip(segs, seg_class, strict=True)
             ],
-            classes={k: ClassMetrics(**vars(v)) for k, v in classes.items()},
+            classes=classes,
             trajectory=trajectory_data(run.estimator, run.stamps_ns, T_W_B),
             gnss_marks=[
                 GnssMarkData(stamp_ns=m.stamp_ns, p_m=m.p_L_m, used=m.used, reason=m.reason, error_m=m.error_m)
