@@ -9,14 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pierlio.benchmarks.ate import ate
+from pierlio.benchmarks.ate import AteResult, ate
 from pierlio.benchmarks.gnss_eval import count_rejections
 from pierlio.benchmarks.peers import run_kiss_icp
 from pierlio.drivers.t200 import T200Model
 from pierlio.drivers.types import ImuSample, OdometrySample, PointCloud
 from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.estimator import Estimator
-from pierlio.lio.run import extrinsics_from_recording, run_estimator, sim_extras
+from pierlio.lio.run import RunResult, extrinsics_from_recording, run_estimator, sim_extras
 from pierlio.recordings.source import open_recording
 from pierlio.recordings.tf import odometry_pose
 from pierlio.sim.boat_config import load_boat_config
@@ -26,25 +26,33 @@ from pierlio.sim.scenario import WaveSpec, builtin_scenario
 SECOND = 1_000_000_000
 
 
-@pytest.fixture(scope="module")
-def wavy_pier(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """30 s of the under-pier run in 30 cm / 2 s waves: open water, then in under the deck."""
-    base = builtin_scenario("under-pier")
-    scenario = base.model_copy(
-        update={"duration_s": 30.0, "seed": 5, "waves": WaveSpec(height_m=0.3, period_s=2.0, heading_deg=-60.0)}
-    )
-    out = tmp_path_factory.mktemp("estimator") / "pier"
+def _simulate(factory: pytest.TempPathFactory, scenario_name: str, seed: int, waves: WaveSpec) -> Path:
+    """A 30 s bag of a built-in scenario."""
+    scenario = builtin_scenario(scenario_name).model_copy(update={"duration_s": 30.0, "seed": seed, "waves": waves})
+    out = factory.mktemp("estimator") / scenario_name
     record(scenario, load_boat_config(), T200Model.default(), out)
     return out
 
 
-def test_under_pier_in_waves_beats_kiss_icp(wavy_pier: Path) -> None:
-    with open_recording(wavy_pier) as rec:
+def _ours_and_kiss(bag: Path) -> tuple[RunResult, AteResult, AteResult]:
+    """Ours (GNSS off) and plain kiss-icp on the same bag, with their first-pose ATE."""
+    with open_recording(bag) as rec:
         ours = run_estimator(rec, EstimatorConfig(use_gnss=False))
-    with open_recording(wavy_pier) as rec:
+    with open_recording(bag) as rec:
         peer = run_kiss_icp(rec)
     mine = ate(ours.stamps_ns, ours.T_L_B, ours.truth_stamps_ns, ours.truth_T, "first-pose")
     theirs = ate(peer.stamps_ns, peer.T_L_B, peer.truth_stamps_ns, peer.truth_T, "first-pose")
+    return ours, mine, theirs
+
+
+@pytest.fixture(scope="module")
+def wavy_pier(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """30 s of the under-pier run in 30 cm / 2 s waves: open water, then in under the deck."""
+    return _simulate(tmp_path_factory, "under-pier", 5, WaveSpec(height_m=0.3, period_s=2.0, heading_deg=-60.0))
+
+
+def test_under_pier_in_waves_beats_kiss_icp(wavy_pier: Path) -> None:
+    ours, mine, theirs = _ours_and_kiss(wavy_pier)
     assert ours.stats.recoveries == 0 and ours.stats.smoother_errors == 0
     assert len(ours.stamps_ns) >= 0.95 * ours.stats.scans
     assert mine.rmse_m <= 0.10, mine
@@ -55,22 +63,11 @@ def test_under_pier_in_waves_beats_kiss_icp(wavy_pier: Path) -> None:
 def wavy_quay(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """30 s of the open-sea square beside the quay in 30 cm / 2 s waves: nothing above or below the LiDAR
     pins the height, and a long wall leaves the motion along it to the IMU."""
-    base = builtin_scenario("open-sea-square")
-    scenario = base.model_copy(
-        update={"duration_s": 30.0, "seed": 11, "waves": WaveSpec(height_m=0.3, period_s=2.0, heading_deg=30.0)}
-    )
-    out = tmp_path_factory.mktemp("estimator") / "quay"
-    record(scenario, load_boat_config(), T200Model.default(), out)
-    return out
+    return _simulate(tmp_path_factory, "open-sea-square", 11, WaveSpec(height_m=0.3, period_s=2.0, heading_deg=30.0))
 
 
 def test_open_sea_in_waves_beats_kiss_icp_twice(wavy_quay: Path) -> None:
-    with open_recording(wavy_quay) as rec:
-        ours = run_estimator(rec, EstimatorConfig(use_gnss=False))
-    with open_recording(wavy_quay) as rec:
-        peer = run_kiss_icp(rec)
-    mine = ate(ours.stamps_ns, ours.T_L_B, ours.truth_stamps_ns, ours.truth_T, "first-pose")
-    theirs = ate(peer.stamps_ns, peer.T_L_B, peer.truth_stamps_ns, peer.truth_T, "first-pose")
+    _, mine, theirs = _ours_and_kiss(wavy_quay)
     # Before the water level was a variable of the graph, the start's heave (the boat starts wherever the
     # wave has it) offset every height: 0.108 m ATE on a 68 s run, against 0.039 m after (this bag: 0.027
     # against kiss-icp's 0.29).
@@ -83,17 +80,9 @@ def test_calm_open_sea_beside_the_quay_initializes_and_is_no_worse_than_kiss_icp
 ) -> None:
     """Calm water: nothing excites the IMU, and only the quay's few fenders see along the wall. With those
     few points thrown away the estimator could not pin gravity's tilt and never initialized."""
-    base = builtin_scenario("open-sea-square")
-    scenario = base.model_copy(update={"duration_s": 30.0, "seed": 9, "waves": WaveSpec(height_m=0.0, period_s=2.0)})
-    bag = tmp_path_factory.mktemp("estimator") / "calm_quay"
-    record(scenario, load_boat_config(), T200Model.default(), bag)
-    with open_recording(bag) as rec:
-        ours = run_estimator(rec, EstimatorConfig(use_gnss=False))
-    with open_recording(bag) as rec:
-        peer = run_kiss_icp(rec)
+    bag = _simulate(tmp_path_factory, "open-sea-square", 9, WaveSpec(height_m=0.0, period_s=2.0))
+    ours, mine, theirs = _ours_and_kiss(bag)
     assert len(ours.stamps_ns) >= 0.8 * ours.stats.scans, ours.stats
-    mine = ate(ours.stamps_ns, ours.T_L_B, ours.truth_stamps_ns, ours.truth_T, "first-pose")
-    theirs = ate(peer.stamps_ns, peer.T_L_B, peer.truth_stamps_ns, peer.truth_T, "first-pose")
     assert mine.rmse_m <= theirs.rmse_m, (mine, theirs)  # measured 0.119 against 0.350 m
 
 

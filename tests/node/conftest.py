@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,18 +12,12 @@ from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.run import run_estimator
 from pierlio.recordings.source import open_recording
 from pierlio.recordings.tf import odometry_pose
-
-REPO = Path(__file__).resolve().parents[2]
+from tests.node.live_helpers import simulate_under_pier
 
 
 @pytest.fixture(scope="session")
 def pier_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("pier") / "bag"
-    command = [sys.executable, "-c", "from pierlio.app.cli import main; main()", "simulate", "under-pier",
-               "--out", str(out), "--duration", "25", "--wave-height", "0.3", "--seed", "1"]  # fmt: skip
-    done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
-    return out
+    return simulate_under_pier(tmp_path_factory.mktemp("pier") / "bag", 25, 1)
 
 
 @pytest.fixture(scope="session")

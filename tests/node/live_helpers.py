@@ -16,6 +16,15 @@ REPO = Path(__file__).resolve().parents[2]
 CLI = [sys.executable, "-c", "from pierlio.app.cli import main; main()"]
 
 
+def simulate_under_pier(out: Path, duration_s: int, seed: int) -> Path:
+    """A simulated under-pier bag in 30 cm waves, made through the CLI as a user would."""
+    options = ["--duration", str(duration_s), "--wave-height", "0.3", "--seed", str(seed)]
+    done = subprocess.run([*CLI, "simulate", "under-pier", "--out", str(out), *options], cwd=REPO,
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return out
+
+
 def write_params(path: Path, params: dict[str, Any]) -> Path:
     path.write_text(yaml.safe_dump({"pierlio": {"ros__parameters": params}}, sort_keys=False))
     return path

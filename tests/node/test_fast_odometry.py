@@ -3,8 +3,6 @@ bag, and injected states with a lever arm), and odometry published while the est
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -27,8 +25,8 @@ from pierlio.node.params import params_from_mapping
 from pierlio.recordings.convert import imu_to_msg
 from pierlio.recordings.source import open_recording
 from tests.node.fake_backend import FakeBackend
+from tests.node.live_helpers import simulate_under_pier
 
-REPO = Path(__file__).resolve().parents[2]
 TOL = 1e-6  # m, rad, m/s
 
 
@@ -45,12 +43,7 @@ def pose_error(a: Propagated, t_ns: int, T: np.ndarray, v: np.ndarray) -> tuple[
 
 @pytest.fixture(scope="module")
 def short_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("fast") / "bag"
-    command = [sys.executable, "-c", "from pierlio.app.cli import main; main()", "simulate", "under-pier",
-               "--out", str(out), "--duration", "10", "--wave-height", "0.3", "--seed", "4"]  # fmt: skip
-    done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
-    return out
+    return simulate_under_pier(tmp_path_factory.mktemp("fast") / "bag", 10, 4)
 
 
 def test_agrees_with_latest_pose_of_the_estimator(short_bag: Path) -> None:
