@@ -3,7 +3,8 @@
 Both read the same sweeps through the same reader; the time compared is each pipeline's own processing
 (ours: IMU, deskew, registration, smoothing, loop closure; kiss-icp: its register_frame), and the real-time
 factor is the recording's duration over that time. Accuracy is reported beside it (first-pose ATE), so that a
-speed-up never hides a loss.
+speed-up never hides a loss. Ours is also timed over its first and its last ``_EDGE`` tracked scans: a cost
+that grows with the run's length (the smoother's graph is not bounded yet) shows as their difference.
 """
 
 from __future__ import annotations
@@ -20,6 +21,16 @@ from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.run import run_estimator
 from pierlio.recordings.source import open_recording
 
+_EDGE = 100  # scans at each end of the run timed on their own
+
+
+def _edge_ms(processing_ms: list[float]) -> tuple[float, float]:
+    """Mean per-scan time of the first and of the last ``_EDGE`` tracked scans (nan when there are none)."""
+    if not processing_ms:
+        return float("nan"), float("nan")
+    head, tail = processing_ms[:_EDGE], processing_ms[-_EDGE:]
+    return sum(head) / len(head), sum(tail) / len(tail)
+
 
 def main(bags: list[Path]) -> None:
     table = Table(title="estimator vs plain kiss-icp, same bags")
@@ -29,6 +40,7 @@ def main(bags: list[Path]) -> None:
         "ours ms/scan",
         "kiss ms/scan",
         "ratio",
+        f"ours first/last {_EDGE} ms",
         "ours x real time",
         "ours ATE m",
         "kiss ATE m",
@@ -43,8 +55,10 @@ def main(bags: list[Path]) -> None:
         ours_ms, kiss_ms = 1e3 * ours.stats.processing_s / scans, 1e3 * peer.processing_s / max(len(peer.stamps_ns), 1)
         e_ours = ate(ours.stamps_ns, ours.T_L_B, ours.truth_stamps_ns, ours.truth_T).rmse_m
         e_kiss = ate(peer.stamps_ns, peer.T_L_B, peer.truth_stamps_ns, peer.truth_T).rmse_m
+        first_ms, last_ms = _edge_ms([r.processing_ms for r in ours.records if r.reason != "initialization"])
         table.add_row(
             bag.name, str(scans), f"{ours_ms:.1f}", f"{kiss_ms:.1f}", f"{ours_ms / kiss_ms:.2f}",
+            f"{first_ms:.1f} / {last_ms:.1f}",
             f"{ours.duration_s / ours.stats.processing_s:.1f}", f"{e_ours:.3f}", f"{e_kiss:.3f}",
         )  # fmt: skip
     Console(width=160).print(table)
