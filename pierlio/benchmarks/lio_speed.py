@@ -17,7 +17,9 @@ from rich.table import Table
 
 from pierlio.benchmarks.ate import ate
 from pierlio.benchmarks.peers import run_kiss_icp
+from pierlio.core.errors import PierlioError
 from pierlio.lio.config import EstimatorConfig
+from pierlio.lio.estimator import INIT_REASON
 from pierlio.lio.run import run_estimator
 from pierlio.recordings.source import open_recording
 
@@ -55,7 +57,7 @@ def main(bags: list[Path]) -> None:
         ours_ms, kiss_ms = 1e3 * ours.stats.processing_s / scans, 1e3 * peer.processing_s / max(len(peer.stamps_ns), 1)
         e_ours = ate(ours.stamps_ns, ours.T_L_B, ours.truth_stamps_ns, ours.truth_T).rmse_m
         e_kiss = ate(peer.stamps_ns, peer.T_L_B, peer.truth_stamps_ns, peer.truth_T).rmse_m
-        first_ms, last_ms = _edge_ms([r.processing_ms for r in ours.records if r.reason != "initialization"])
+        first_ms, last_ms = _edge_ms([r.processing_ms for r in ours.records if r.reason != INIT_REASON])
         table.add_row(
             bag.name, str(scans), f"{ours_ms:.1f}", f"{kiss_ms:.1f}", f"{ours_ms / kiss_ms:.2f}",
             f"{first_ms:.1f} / {last_ms:.1f}",
@@ -65,4 +67,9 @@ def main(bags: list[Path]) -> None:
 
 
 if __name__ == "__main__":
-    main([Path(arg) for arg in sys.argv[1:]])
+    if len(sys.argv) < 2:
+        sys.exit("usage: python -m pierlio.benchmarks.lio_speed BAG [BAG ...]")
+    try:
+        main([Path(arg) for arg in sys.argv[1:]])
+    except PierlioError as err:  # the one error root, reported once at the boundary
+        sys.exit(f"lio_speed: {err}")

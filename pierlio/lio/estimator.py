@@ -39,6 +39,7 @@ from pierlio.lio.propagation import NavState, Strapdown
 from pierlio.lio.registration import RegistrationResult, ScanToMap
 
 FloatArray = np.ndarray
+INIT_REASON = "initialization"  # the reason of the records of the scans the initialization registered
 
 
 @dataclass(frozen=True)
@@ -268,7 +269,7 @@ class Estimator:
         self._T_reg_last = result.T_L_B[-1]
         for i, scan in enumerate(result.scans):
             self._loops.consider(i, scan.stamp_ns, scan.points_B)
-            self.records.append(self._record(scan.stamp_ns, i, scan.registration, True, "initialization", 0.0))
+            self.records.append(self._record(scan.stamp_ns, i, scan.registration, True, INIT_REASON, 0.0))
         self.stats.states = len(result.scans)
 
     def _track(self, cloud: PointCloud, tic: float) -> None:
