@@ -352,6 +352,10 @@ class Smoother:
         """The optimized keyframes, in order."""
         return sorted(self._committed.times_ns)
 
+    def has(self, k: int) -> bool:
+        """Is keyframe ``k`` optimized (committed)?"""
+        return k in self._committed.times_ns
+
     @property
     def latest(self) -> int | None:
         """The latest optimized keyframe."""

@@ -7,9 +7,15 @@ tied to the water level by a weak factor, r = z_L(X_k) - h_j, sigma = the wave's
 The level h is a variable, not the start height: a boat starts on a crest or in a trough, and pinning the mean
 height to where it started offsets every pose by the start's heave (measured before this: a 0.11 m constant
 height error in 30 cm waves, nine tenths of the open-sea ATE). With h free, the IMU's view of the heave
-oscillation puts the start on its wave and h at the mean. The level is a chain, a new variable every
-``interval_s`` tied to the previous by a random walk (tide, set-down), so an hour-long run follows the tide
-and old states stay connected only to their own level.
+oscillation puts the start on its wave and h at the mean.
+
+Every state k has its own level h_k, tied to the previous state's by a random walk (tide, set-down), so the
+levels form a chain beside the states' chain, and an hour-long run follows the tide continuously. (Before,
+a level was shared by all the states of a 10 s span. Neither layout keeps iSAM2's update cost flat with a
+state per scan: on os_s9, 74 s, the mean update grew 2.1 -> 8.4 ms along the run with shared levels and
+3.1 -> 11.3 ms with the chain; what bounds it is fewer states, see lio/scan_chain.py.) With the walk's
+millimetres per state the chain still averages the heights of the last tens of seconds (the level's
+variance from the walk, q^2 tau, meets that of the mean of tau * rate heights, sigma^2 / (tau rate)).
 """
 
 from __future__ import annotations
@@ -20,13 +26,13 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import W, X
 
+from pierlio.fusion.errors import FusionError
 from pierlio.fusion.noise import FloatArray
 
 
 @dataclass(frozen=True, slots=True)
 class LevelParams:
     height_sigma_m: float  # how far a state may sit from the level: the wave's reach
-    interval_s: float  # a new level variable this often
     walk_m_per_sqrt_s: float  # how fast the level may wander (tide, set-down)
 
 
@@ -48,52 +54,51 @@ def height_factor(k: int, j: int, sigma_m: float) -> gtsam.CustomFactor:
 
 
 class WaterLevel:
-    """Hands out, per new state, the factor to the current level, opening a new level when one is due."""
+    """Hands out, per new state, its level variable, the walk from the previous state's level, and the tie."""
 
     def __init__(self, params: LevelParams) -> None:
         self.params = params
-        self._j = -1
-        self._opened_ns = 0
-        self._uncommitted: tuple[int, int] | None = None  # (j, opened_ns) before a level not yet committed
+        self._last: tuple[int, int] | None = None  # (k, t_ns) of the newest level handed out
+        self._before_batch: list[tuple[int, int] | None] = []  # what _last was before the pending batch
 
     @property
     def current(self) -> int | None:
-        """The newest level's index; None before the first state."""
-        return None if self._j < 0 else self._j
+        """The newest level's key index (its state's); None before the first state."""
+        return None if self._last is None else self._last[0]
 
     def factors_for(
         self, k: int, t_ns: int, z_guess_m: float, level_guess_m: float | None
     ) -> tuple[list[gtsam.NonlinearFactor], gtsam.Values]:
         """The factors and new values for state ``k`` at ``t_ns``. ``z_guess_m`` (the state's height) seeds the
-        first level; ``level_guess_m`` (the current level's estimate) seeds each later one."""
+        first level; ``level_guess_m`` (the previous level's estimate) seeds each later one."""
         values = gtsam.Values()
         factors: list[gtsam.NonlinearFactor] = []
-        p = self.params
-        if self._j < 0:
-            self._uncommitted = (self._j, self._opened_ns)
-            self._j, self._opened_ns = 0, t_ns
-            values.insert(W(0), float(z_guess_m))
-        elif (t_ns - self._opened_ns) / 1e9 >= p.interval_s:
-            dt = (t_ns - self._opened_ns) / 1e9
-            self._uncommitted = (self._j, self._opened_ns)
-            self._j, self._opened_ns = self._j + 1, t_ns
-            seed = float(z_guess_m if level_guess_m is None else level_guess_m)
-            values.insert(W(self._j), seed)
-            walk = gtsam.noiseModel.Isotropic.Sigma(1, p.walk_m_per_sqrt_s * float(np.sqrt(dt)))
-            factors.append(gtsam.BetweenFactorDouble(W(self._j - 1), W(self._j), 0.0, walk))
-        factors.append(height_factor(k, self._j, p.height_sigma_m))
+        if not self._before_batch:
+            self._before_batch.append(self._last)
+        if self._last is None:
+            values.insert(W(k), float(z_guess_m))
+        else:
+            k_prev, t_prev = self._last
+            if k <= k_prev or t_ns <= t_prev:
+                raise FusionError(f"the level of state {k} at {t_ns} ns is not after state {k_prev}'s at {t_prev} ns")
+            dt = (t_ns - t_prev) / 1e9
+            values.insert(W(k), float(z_guess_m if level_guess_m is None else level_guess_m))
+            walk = gtsam.noiseModel.Isotropic.Sigma(1, self.params.walk_m_per_sqrt_s * float(np.sqrt(dt)))
+            factors.append(gtsam.BetweenFactorDouble(W(k_prev), W(k), 0.0, walk))
+        self._last = (k, t_ns)
+        factors.append(height_factor(k, k, self.params.height_sigma_m))
         return factors, values
 
     def committed(self) -> None:
         """The smoother took the last batch: the levels handed out are variables now."""
-        self._uncommitted = None
+        self._before_batch.clear()
 
     def rollback(self) -> None:
-        """The smoother dropped the last batch: a level opened in it never existed."""
-        if self._uncommitted is not None:
-            self._j, self._opened_ns = self._uncommitted
-            self._uncommitted = None
+        """The smoother dropped the last batch: the levels handed out in it never existed."""
+        if self._before_batch:
+            self._last = self._before_batch.pop()
 
     def reset(self) -> None:
         """Forget the chain (the smoother it lived in was restarted)."""
-        self._j, self._uncommitted = -1, None
+        self._last = None
+        self._before_batch.clear()

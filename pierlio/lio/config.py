@@ -44,7 +44,7 @@ class LoopParams(StrictModel):
 
 class KeyframeParams(StrictModel):
     """Map keyframes (kept for loop closure and the output map): a new one after this much motion or time.
-    Every scan is a state of the smoother; keyframes only decide which clouds are stored."""
+    Every keyframe is also a state of the smoother (loop closures tie states)."""
 
     distance_m: float = Field(1.0, gt=0.0)
     rotation_deg: float = Field(15.0, gt=0.0)
@@ -78,8 +78,7 @@ class SurfaceParams(StrictModel):
 
     enabled: bool = True
     height_sigma_m: float = Field(0.3, gt=0.0)
-    # The level itself is estimated (see fusion/surface.py): a new variable this often, wandering this fast.
-    level_interval_s: float = Field(10.0, gt=0.0)
+    # The level itself is estimated (see fusion/surface.py), one per state, wandering this fast.
     level_walk_m_per_sqrt_s: float = Field(0.005, gt=0.0)  # 0.3 m in an hour: tides
 
 
@@ -93,6 +92,11 @@ class EstimatorConfig(StrictModel):
     gnss: GnssUseParams = GnssUseParams()
     surface: SurfaceParams = SurfaceParams()
     deskew: Literal["imu", "none"] = "imu"
+    # A scan becomes a smoother state this often (and at every keyframe and untrusted registration); the
+    # scans between hang from the state before them (see scan_chain.py). 0: every scan is a state. At 0.3 s
+    # the live drivers' path (host-stamped packets and IMU) came out 0.21-0.24 m ATE against 0.05-0.08 m at
+    # 0.2 s and 0.075 m at 0, while offline on the same bag 0.3 s was as good: not understood yet, hence 0.2.
+    state_interval_s: float = Field(0.2, ge=0.0, le=5.0)
     use_gnss: bool = True
     # IMU history kept behind the latest state (a live node runs for hours); None keeps it all, which the
     # offline IMU-rate trajectory (trajectory_imu.tum) needs from start to end.

@@ -28,15 +28,27 @@ others (worst 0.015 -> 0.086 m): a trade for never losing the along-wall directi
 
 The covariance for a graph factor gives a degenerate direction exactly the weak floor information
 (sigma ``max_sigma_m``) and every other direction at least it, so the graph is never singular and never
-trusts the scan where it saw nothing; the registration keeps the prediction along it
-(``keep_prior_along_degenerate``: off, the report is only reported). Eigenvalues, the condition
-number and the floor are taken in scaled coordinates u = [lever * omega, t] (metres; ``lever`` the
-matched points' median range).
+trusts the scan where its planes saw nothing (``keep_prior_along_degenerate``: off, the report is only
+reported). Eigenvalues, the condition number and the floor are taken in scaled coordinates
+u = [lever * omega, t] (metres; ``lever`` the matched points' median range).
+
+Along a degenerate direction the pose keeps the IMU's prediction (``degenerate_pose``). The alternative,
+``registration``, keeps kiss-icp's point-to-point answer there instead, to be used with a tighter floor
+(``max_sigma_m`` 0.3): too few planes see along a quay wall, but ICP's points on the fenders' edges and the
+bollards do, and with the prediction kept the graph has no along-wall information at all, so an
+along-wall velocity wrong from the start (the initialization cannot see it either) runs on unchecked.
+Measured on six calm open-sea runs beside the quay (seeds 3-7 for 45 s, seed 9 for 74 s; states every
+0.3 s): the prediction 0.05-22 m ATE (four of six over 10 m), ICP's answer at 0.3 m 0.48-1.5 m (bounded,
+yet worse than kiss-icp's 0.23-0.45 m); on five bags in waves or under the pier 0.023-0.089 m against
+0.031-0.089 m. It is not the default: it moves the front end's own along-wall answer off the prediction
+(the IMU-predicted chain in waves: 0.31 m off instead of < 0.1) and it lost the 30 s calm quay run to
+kiss-icp (0.77 m against 0.35) that the prediction wins.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -59,6 +71,8 @@ class DegeneracyParams(StrictModel):
     min_localizability_horizontal: float = Field(1.0, ge=0.0)
     max_sigma_m: float = Field(2.0, gt=0.0)  # the sigma of a degenerate direction (in u: metres)
     keep_prior_along_degenerate: bool = True  # act on the report (see the module's docstring)
+    # Along a degenerate direction the pose is the IMU's prediction, or point-to-point ICP's answer.
+    degenerate_pose: Literal["prediction", "registration"] = "prediction"
 
 
 @dataclass(frozen=True, slots=True)

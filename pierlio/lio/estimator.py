@@ -1,11 +1,13 @@
 """The LiDAR-inertial estimator: IMU propagation, per-point deskew, scan-to-map registration, GTSAM smoothing.
 
 Per scan: propagate the latest optimized state through the IMU to every point's instant (bias-corrected),
-deskew the sweep to its last point, register it against the local map starting from the IMU prediction,
-then add a smoother state tied to the previous one by a CombinedImuFactor and by the LiDAR's relative pose
-(with the registration's own, degeneracy-aware covariance). GNSS fixes (when enabled) go to the smoother's
-gate; map keyframes feed loop closure. A scan whose registration is not trusted adds no LiDAR factor (the
-IMU bridges it), and the map is not updated with it.
+deskew the sweep to its last point, and register it against the local map starting from the IMU prediction.
+Every ``state_interval_s`` (and at every keyframe and every untrusted registration) the scan becomes a
+smoother state, tied to the previous state by a CombinedImuFactor and by the LiDAR's relative pose between
+them (with the registration's own, degeneracy-aware covariance); the scans in between hang from the state
+before them (see scan_chain.py). GNSS fixes (when enabled) go to the smoother's gate at the nearer state;
+map keyframes feed loop closure. A scan whose registration is not trusted adds no LiDAR factor (the IMU
+bridges it), and the map is not updated with it.
 
 The registration lives in its own frame (the map's): poses it returns drift with the map, the smoother's do
 not. Only relative motion crosses between them: the guess is the last registered pose moved by the IMU's
@@ -37,6 +39,7 @@ from pierlio.lio.initialization import Initializer, InitResult
 from pierlio.lio.loop_closure import LoopCloser
 from pierlio.lio.propagation import NavState, Strapdown
 from pierlio.lio.registration import RegistrationResult, ScanToMap
+from pierlio.lio.scan_chain import AnchoredScan, ScanChain, compose_covariance
 
 FloatArray = np.ndarray
 INIT_REASON = "initialization"  # the reason of the records of the scans the initialization registered
@@ -111,12 +114,16 @@ class Estimator:
                                  extrinsics.T_B_imu)  # fmt: skip
         self._smoother: Smoother | None = None
         self._k = -1
-        self._T_reg_last = np.eye(4)
+        self._T_reg_last = np.eye(4)  # the registration's pose of the last scan
+        self._T_reg_state = np.eye(4)  # ...and of the latest state
+        self._t_scan_last = -1  # the last scan's reference time
+        self._chain_cov = np.zeros((6, 6))  # of the registration increment from the latest state to the last scan
+        self._chain = ScanChain()
         self._loops = LoopCloser(config.loops, config.keyframes, config.frontend)
         self._last_keyframe: tuple[int, FloatArray] | None = None
         self._finished: list[tuple[int, FloatArray]] = []  # states of smoothers retired by a recovery
         sp = config.surface
-        self._level = WaterLevel(LevelParams(sp.height_sigma_m, sp.level_interval_s, sp.level_walk_m_per_sqrt_s))
+        self._level = WaterLevel(LevelParams(sp.height_sigma_m, sp.level_walk_m_per_sqrt_s))
 
     # ---- input -------------------------------------------------------------------------------------------
 
@@ -154,6 +161,7 @@ class Estimator:
         rows = list(self._finished)
         if self._smoother is not None:
             rows += [(s.t_ns, s.T_L_B) for s in (self._smoother.state(k) for k in self._smoother.keyframes())]
+            rows += self._chain.poses(self._state_pose)
         rows.sort(key=lambda r: r[0])
         if not rows:
             return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4))
@@ -186,14 +194,19 @@ class Estimator:
         return None if self._smoother is None else self._smoother.state(self._k)
 
     def latest_pose(self, propagate: bool = True) -> tuple[int, FloatArray, FloatArray] | None:
-        """(t_ns, T_L_B 4x4, v_L) of the latest optimized state; None before initialization.
+        """(t_ns, T_L_B 4x4, v_L) of the latest scan (hung from its optimized state); None before
+        initialization.
 
-        With ``propagate`` the state is carried through the IMU samples received since, to the newest one:
-        what a controller steers on between scans. Should that fail (a gap), the optimized state is returned.
+        With ``propagate`` the latest optimized state is carried through the IMU samples received since, to
+        the newest one: what a controller steers on between scans. Should that fail (a gap), the optimized
+        state is returned.
         """
         if self._smoother is None:
             return None
         s = self._smoother.state(self._k)
+        scan = self._chain.last
+        if not propagate and scan is not None and scan.k == self._k:
+            return scan.t_ns, s.T_L_B @ scan.T_k_B, scan.v_L
         last = self.imu.last_ns
         if not propagate or last is None or last <= s.t_ns:
             return s.t_ns, s.T_L_B, s.v_L
@@ -266,7 +279,8 @@ class Estimator:
         smoother.update()
         self._smoother = smoother
         self._k = len(result.scans) - 1
-        self._T_reg_last = result.T_L_B[-1]
+        self._T_reg_last = self._T_reg_state = result.T_L_B[-1]
+        self._t_scan_last = result.scans[-1].stamp_ns
         for i, scan in enumerate(result.scans):
             self._loops.consider(i, scan.stamp_ns, scan.points_B)
             self.records.append(self._record(scan.stamp_ns, i, scan.registration, True, INIT_REASON, 0.0))
@@ -277,34 +291,46 @@ class Estimator:
         smoother = self._smoother
         ref = reference_time_ns(cloud)
         prev = smoother.state(self._k)
-        if ref <= prev.t_ns:
-            self.stats.scans_dropped["not after the last state"] += 1
+        if ref <= self._t_scan_last:
+            self.stats.scans_dropped["not after the last scan"] += 1
             return
         imu = self.imu.between(prev.t_ns, ref)
         traj = self._strapdown.propagate(_nav(prev.t_ns, prev.T_L_B, prev.v_L), prev.bias, imu, ref)
         motion = ClampedMotion(traj, prev.t_ns) if self.config.deskew == "imu" else None
         points = deskew(cloud, self.ex.T_B_lidar, motion, ref)
-        increment = so3.inverse(prev.T_L_B) @ traj.pose_at(ref)
+        increment = so3.inverse(traj.pose_at(max(self._t_scan_last, prev.t_ns))) @ traj.pose_at(ref)
         guess = self._T_reg_last @ increment
         reg = self._frontend.register(points, ref, guess)
         healthy, reason = self._healthy(reg)
+        scan_period_ns = ref - self._t_scan_last
+        if healthy:
+            step = so3.inverse(self._T_reg_last) @ reg.T_L_B
+            self._chain_cov = compose_covariance(self._chain_cov, step, self._lidar_cov(reg))
+        self._T_reg_last, self._t_scan_last = (reg.T_L_B if healthy else guess), ref
+        T_prev_scan = so3.inverse(self._T_reg_state) @ self._T_reg_last
+        keyframe = healthy and self._is_keyframe(prev.T_L_B @ T_prev_scan, ref)
+        # A state when the interval is up (within half a scan), at a keyframe, and where the IMU must bridge.
+        due = ref - prev.t_ns + scan_period_ns // 2 >= round(self.config.state_interval_s * 1e9)
+        if not (due or keyframe or not healthy):
+            self._chain.add(AnchoredScan(ref, self._k, T_prev_scan, traj.state_at(ref).v_L))
+            self._trim_imu(prev.t_ns)
+            self.records.append(self._record(ref, self._k, reg, healthy, reason, (time.perf_counter() - tic) * 1e3))
+            return
         pim = self._preint.preintegrate(imu.stamp_ns, imu.gyro_rad_s, imu.accel_m_s2, prev.t_ns, ref, prev.bias)
         k = self._k + 1
         between = None
         if healthy:
-            between = (self._k, so3.inverse(self._T_reg_last) @ reg.T_L_B, self._lidar_cov(reg))
-            self._T_reg_last = reg.T_L_B
+            between = (self._k, T_prev_scan, self._chain_cov)
         else:
             self.stats.lidar_rejected += 1
-            self._T_reg_last = guess
         smoother.add_keyframe(k, ref, pim, lidar_between=between)
         self._surface_prior(smoother, k, ref, float(traj.pose_at(ref)[2, 3]))
         self._k = k
         self._update(smoother)
-        used, rejected, reasons = self._feed_gnss(smoother, ref)
+        self._T_reg_state, self._chain_cov = self._T_reg_last, np.zeros((6, 6))
+        used, rejected, reasons = self._feed_gnss(smoother, ref, prev.k)
         loop = ""
         state = smoother.state(k)
-        keyframe = healthy and self._is_keyframe(k, state.T_L_B, ref)
         if keyframe:
             self._loops.consider(k, ref, points)
             loop = self._close_loop(smoother, k, points, state.T_L_B)
@@ -360,17 +386,21 @@ class Estimator:
             return np.diag([1e-2] * 3 + [1e-1] * 3)
         return cov
 
-    def _feed_gnss(self, smoother: Smoother, ref: int) -> tuple[int, int, str]:
+    def _feed_gnss(self, smoother: Smoother, ref: int, k_before: int) -> tuple[int, int, str]:
+        """Offer the fixes up to ``ref`` to the graph, each at the nearer of the latest state and the one
+        before it (``k_before``): a fix between two states is moved along the velocity by the least time."""
         used = rejected = 0
         reasons: Counter[str] = Counter()
+        t_before = smoother.state(k_before).t_ns if smoother.has(k_before) else None
         while self._gnss and self._gnss[0].stamp_ns <= ref:
             fix = self._gnss.popleft()
+            nearer_before = t_before is not None and fix.stamp_ns - t_before < ref - fix.stamp_ns
             if self._less_precise_than_estimate(smoother, fix):
                 self.gnss_decisions.append((fix, False, "less precise than the estimate"))
                 rejected += 1
                 reasons["less precise than the estimate"] += 1
                 continue
-            decision = smoother.add_gnss(self._k, fix)
+            decision = smoother.add_gnss(k_before if nearer_before else self._k, fix)
             self.gnss_decisions.append((fix, decision.used, decision.reason))
             if decision.used:
                 used += 1
@@ -398,7 +428,7 @@ class Estimator:
         est_sigma = max(float(np.sqrt(max(est_var, 0.0))), p.estimate_sigma_floor_m)
         return fix_sigma > p.max_sigma_ratio * est_sigma
 
-    def _is_keyframe(self, k: int, T: FloatArray, t_ns: int) -> bool:
+    def _is_keyframe(self, T: FloatArray, t_ns: int) -> bool:
         if self._last_keyframe is None:
             self._last_keyframe = (t_ns, T)
             return True
@@ -436,11 +466,19 @@ class Estimator:
         self.stats.recoveries += 1
         keys, poses = self._keyed_poses()
         self._finished += [(smoother.state(key).t_ns, pose) for key, pose in zip(keys, poses, strict=True)]
+        self._finished += self._chain.retire(self._state_pose)
         fresh = Smoother(self.config.fusion, self.ex.p_B_antenna)
         fresh.initialize(k + 1, state.t_ns + 1, self._T_reg_last, np.zeros(3), state.bias)
         fresh.update()
         self._level.reset()
         self._smoother, self._k = fresh, k + 1
+        self._T_reg_state, self._t_scan_last = self._T_reg_last, state.t_ns + 1
+        self._chain_cov = np.zeros((6, 6))
+
+    def _state_pose(self, k: int) -> FloatArray | None:
+        if self._smoother is None or not self._smoother.has(k):
+            return None
+        return self._smoother.state(k).T_L_B
 
     def _keyed_poses(self) -> tuple[list[int], list[FloatArray]]:
         if self._smoother is None:

@@ -8,7 +8,7 @@ Per scan (points already deskewed into B at the scan's reference instant):
 3. the adaptive threshold fed with the deviation between prediction and result, as kiss-icp does;
 4. point-to-plane matches against the map: the information matrix and the degeneracy report; optionally
    a Gauss-Newton point-to-plane refinement confined to the well-constrained directions, the degenerate
-   ones kept at the prediction (point-to-point ICP on planes drags along-wall motion toward zero);
+   ones kept at the prediction (or left at ICP's answer: ``degeneracy.degenerate_pose``);
 5. the map updated with the registered scan.
 """
 
@@ -164,7 +164,8 @@ class ScanToMap:
         if not self.params.refine or len(matches) < _MIN_SOURCE_POINTS:
             return T, matches, report
         act = dg.acting(report, p)
-        T = dg.keep_prior_along(act, T, guess)
+        if p.degenerate_pose == "prediction":
+            T = dg.keep_prior_along(act, T, guess)
         for _ in range(self.params.refine_iterations):
             T = T @ so3.exp_se3(dg.subspace_step(matches.at(T, sigma), act))
         matches = matches.at(T, sigma)

@@ -147,3 +147,14 @@ def project_to_so3(R: FloatArray) -> FloatArray:
     D = np.eye(3)
     D[2, 2] = np.sign(np.linalg.det(U @ Vt))
     return np.asarray(U @ D @ Vt, dtype=np.float64)
+
+
+def adjoint(T: FloatArray) -> FloatArray:
+    """(6, 6) the adjoint of a pose in the gtsam Pose3 tangent order [rotation, translation]:
+    T Exp(xi) = Exp(Ad(T) xi) T."""
+    R, p = T[:3, :3], T[:3, 3]
+    Ad = np.zeros((6, 6))
+    Ad[:3, :3] = R
+    Ad[3:, 3:] = R
+    Ad[3:, :3] = skew(p) @ R
+    return Ad

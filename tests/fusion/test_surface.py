@@ -1,5 +1,5 @@
-"""The water level: estimated, not pinned to the start height; a chain that follows a slow tide; its factor's
-Jacobians; and the bookkeeping that rolls back with a failed smoother batch."""
+"""The water level: estimated, not pinned to the start height; a chain (one level per state) that follows a
+slow tide; its factor's Jacobians; and the bookkeeping that rolls back with a failed smoother batch."""
 
 from __future__ import annotations
 
@@ -7,8 +7,10 @@ import math
 
 import gtsam
 import numpy as np
+import pytest
 from gtsam.symbol_shorthand import W, X
 
+from pierlio.fusion.errors import FusionError
 from pierlio.fusion.surface import LevelParams, WaterLevel, height_factor
 
 HEAVE_M, PERIOD_S, RATE_HZ = 0.15, 2.0, 10.0
@@ -41,22 +43,23 @@ def _heave_graph(
 
 
 def test_the_level_is_the_mean_water_not_the_start_height() -> None:
-    level = WaterLevel(LevelParams(height_sigma_m=0.3, interval_s=1e9, walk_m_per_sqrt_s=0.002))
+    level = WaterLevel(LevelParams(height_sigma_m=0.3, walk_m_per_sqrt_s=0.002))
     result, z = _heave_graph(level, 20.0)
     # Started on a crest: the level sits a wave amplitude below the start, and every height is right.
-    assert abs(result.atDouble(W(0)) - (-HEAVE_M)) < 0.01
+    levels = np.array([result.atDouble(W(k)) for k in range(z.size)])
+    np.testing.assert_allclose(levels, -HEAVE_M, atol=0.015)
     heights = np.array([result.atPose3(X(k)).translation()[2] for k in range(z.size)])
     assert np.abs(heights - z).max() < 0.02
 
 
 def test_the_chain_follows_a_slow_tide() -> None:
-    level = WaterLevel(LevelParams(height_sigma_m=0.3, interval_s=10.0, walk_m_per_sqrt_s=0.005))
+    level = WaterLevel(LevelParams(height_sigma_m=0.3, walk_m_per_sqrt_s=0.005))
     tide = 0.0003  # m/s: about a metre an hour, a strong tide
     # Relative heights known to 1 mm a step (a LiDAR seeing the deck): 3.5 cm over the 1200 steps.
     result, _ = _heave_graph(level, 600.0, tide_m_s=tide, rate_hz=2.0, rise_sigma_m=1e-3)
-    assert level.current == 59  # one level per 10 s
-    levels = np.array([result.atDouble(W(j)) for j in range(60)])
-    true_levels = -HEAVE_M + tide * (np.arange(60) * 10.0 + 5.0)  # each level's span's middle
+    assert level.current == 1199  # one level per state
+    levels = np.array([result.atDouble(W(k)) for k in range(1200)])
+    true_levels = -HEAVE_M + tide * np.arange(1200) / 2.0
     np.testing.assert_allclose(levels, true_levels, atol=0.04)
     assert levels[-1] - levels[0] > 0.12  # it moved with the tide (0.18 m)
 
@@ -84,16 +87,19 @@ def test_height_factor_jacobians_match_numerical_ones() -> None:
     assert abs(base - 0.3) < 1e-12
 
 
-def test_a_level_opened_in_a_failed_batch_is_forgotten() -> None:
-    level = WaterLevel(LevelParams(height_sigma_m=0.3, interval_s=1.0, walk_m_per_sqrt_s=0.002))
-    _, values = level.factors_for(0, 0, 0.0, None)
-    assert level.current == 0 and values.exists(W(0))
+def test_a_level_handed_out_in_a_failed_batch_is_forgotten() -> None:
+    level = WaterLevel(LevelParams(height_sigma_m=0.3, walk_m_per_sqrt_s=0.002))
+    factors, values = level.factors_for(0, 0, 0.0, None)
+    assert level.current == 0 and values.exists(W(0)) and len(factors) == 1  # the first: only the height
     level.committed()
-    factors, values = level.factors_for(1, 2_000_000_000, 0.1, 0.0)
-    assert level.current == 1 and values.exists(W(1)) and len(factors) == 2  # the walk and the height
+    factors, values = level.factors_for(1, 100_000_000, 0.1, 0.0)
+    factors2, _ = level.factors_for(2, 200_000_000, 0.1, 0.0)  # two states in one batch
+    assert level.current == 2 and values.exists(W(1)) and len(factors) == len(factors2) == 2  # walk and height
     level.rollback()
-    assert level.current == 0
-    factors, values = level.factors_for(2, 2_100_000_000, 0.1, 0.0)
-    assert level.current == 1 and values.exists(W(1))  # opened again, in the batch that now carries it
+    assert level.current == 0  # both gone: the next walks from the last committed level
+    factors, values = level.factors_for(3, 300_000_000, 0.1, 0.0)
+    assert level.current == 3 and values.exists(W(3)) and set(factors[0].keys()) == {W(0), W(3)}
+    with pytest.raises(FusionError, match="not after"):
+        level.factors_for(3, 300_000_000, 0.1, 0.0)
     level.reset()
     assert level.current is None

@@ -54,7 +54,9 @@ def wavy_pier(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_under_pier_in_waves_beats_kiss_icp(wavy_pier: Path) -> None:
     ours, mine, theirs = _ours_and_kiss(wavy_pier)
     assert ours.stats.recoveries == 0 and ours.stats.smoother_errors == 0
+    # A pose at every scan, from a smoother that holds only some of them as states (every 0.3 s, keyframes).
     assert len(ours.stamps_ns) >= 0.95 * ours.stats.scans
+    assert ours.stats.states <= 0.6 * ours.stats.scans, ours.stats
     assert mine.rmse_m <= 0.10, mine
     assert mine.rmse_m * 1.5 <= theirs.rmse_m, (mine, theirs)
 
