@@ -75,12 +75,13 @@ def test_an_end_wall_closes_the_degeneracy() -> None:
     np.testing.assert_allclose(cov @ report.information, np.eye(6), atol=1e-6)  # nothing floored: the inverse
 
 
-def _wall_pair(refine: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+def _wall_pair(refine: bool, along: str = "prediction") -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
     """Two scans of the long wall, 0.8 m apart along it; the second's prediction is off by 0.3 m along the
     wall (what an IMU prediction error would be), 0.12 m across it, 6 cm in height and by up to 0.8 deg.
     Returns (truth, prediction, result, degenerate)."""
     rng = np.random.default_rng(1)
-    reg = ScanToMap(FrontendParams(voxel_size_m=0.5, refine=refine))
+    degeneracy = dg.DegeneracyParams.model_validate({"degenerate_pose": along})
+    reg = ScanToMap(FrontendParams(voxel_size_m=0.5, refine=refine, degeneracy=degeneracy))
     T0 = pose(0.0, 0.0, 0.0, 2.0, -1.0, 0.0)
     T1 = pose(0.8, 0.1, 0.05, 3.0, 0.0, 2.0)
     reg.register(scan_at(rng, T0, end_wall=False), 0, T0)
@@ -103,6 +104,17 @@ def test_subspace_refinement_keeps_the_prior_along_the_wall_and_fixes_the_rest()
     print(f"wall: along-wall error {error[0]:+.3f} m refined, {plain[0, 3] - truth[0, 3]:+.3f} m plain kiss-icp, "
           f"{predicted_along:+.3f} m predicted")  # fmt: skip
     assert abs(plain[0, 3] - guess[0, 3]) > 0.2
+
+
+def test_the_registration_may_keep_icps_answer_along_the_wall_instead() -> None:
+    """``degenerate_pose: registration``: along the wall the pose is point-to-point ICP's (here it slid
+    toward zero motion: a bare wall has no fenders), everything else is refined as before."""
+    truth, guess, result, degenerate = _wall_pair(refine=True, along="registration")
+    _, _, plain, _ = _wall_pair(refine=False)
+    assert degenerate
+    assert abs(result[0, 3] - plain[0, 3]) < 0.02, (result[0, 3], plain[0, 3])
+    assert abs(result[0, 3] - guess[0, 3]) > 0.2
+    assert np.all(np.abs(result[1:3, 3] - truth[1:3, 3]) < 0.01)
 
 
 def test_the_pier_under_the_deck_is_well_conditioned() -> None:
