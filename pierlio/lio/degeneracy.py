@@ -32,17 +32,18 @@ trusts the scan where its planes saw nothing (``keep_prior_along_degenerate``: o
 reported). Eigenvalues, the condition number and the floor are taken in scaled coordinates
 u = [lever * omega, t] (metres; ``lever`` the matched points' median range).
 
-Along a degenerate direction the pose keeps the IMU's prediction (``degenerate_pose``). The alternative,
-``registration``, keeps kiss-icp's point-to-point answer there instead, to be used with a tighter floor
-(``max_sigma_m`` 0.3): too few planes see along a quay wall, but ICP's points on the fenders' edges and the
-bollards do, and with the prediction kept the graph has no along-wall information at all, so an
-along-wall velocity wrong from the start (the initialization cannot see it either) runs on unchecked.
-Measured on six calm open-sea runs beside the quay (seeds 3-7 for 45 s, seed 9 for 74 s; states every
-0.3 s): the prediction 0.05-22 m ATE (four of six over 10 m), ICP's answer at 0.3 m 0.48-1.5 m (bounded,
-yet worse than kiss-icp's 0.23-0.45 m); on five bags in waves or under the pier 0.023-0.089 m against
-0.031-0.089 m. It is not the default: it moves the front end's own along-wall answer off the prediction
-(the IMU-predicted chain in waves: 0.31 m off instead of < 0.1) and it lost the 30 s calm quay run to
-kiss-icp (0.77 m against 0.35) that the prediction wins.
+Along a degenerate horizontal translation (``degenerate_pose: registration``) the pose stays where
+kiss-icp's point-to-point ICP put it, with the weak floor of ``max_sigma_m`` 0.3 m; along every other
+degenerate direction (heave, rotations) it keeps the IMU's prediction. Too few planes see along a quay wall,
+but ICP's points on the fenders' edges and the bollards do; with the prediction kept there (and a 2 m
+floor, as before) the graph had no along-wall information at all, and an along-wall velocity wrong from the
+start (the initialization cannot see it either) ran on, fed by a pitch error that nothing observes either.
+Measured on six calm open-sea runs beside the quay (seeds 3-7 for 45 s, seed 9 for 74 s; a state every
+0.2 s): with the prediction 0.07-17.7 m ATE (3.1, 8.2, 17.7, 0.09, 10.5, 0.07), with ICP's answer
+0.58-1.7 m (1.1, 0.58, 1.5, 1.0, 1.7, 0.76): bounded, yet worse than kiss-icp itself (0.23-0.45 m).
+On five bags in waves or under the pier: 0.034-0.051 m against 0.036-0.051 m with the prediction.
+Keeping ICP's answer in heave and rotation too (under the deck the weakest direction mixes heave and sway)
+took the IMU-predicted registration chain in waves 0.31 m off instead of under 0.1.
 """
 
 from __future__ import annotations
@@ -69,10 +70,11 @@ class DegeneracyParams(StrictModel):
     min_localizability_share: float = Field(0.01, ge=0.0, lt=1.0)  # ...and this share of all the matches
     # A horizontal translation needs fewer: see the module's docstring.
     min_localizability_horizontal: float = Field(1.0, ge=0.0)
-    max_sigma_m: float = Field(2.0, gt=0.0)  # the sigma of a degenerate direction (in u: metres)
+    max_sigma_m: float = Field(0.3, gt=0.0)  # the sigma of a degenerate direction (in u: metres)
     keep_prior_along_degenerate: bool = True  # act on the report (see the module's docstring)
-    # Along a degenerate direction the pose is the IMU's prediction, or point-to-point ICP's answer.
-    degenerate_pose: Literal["prediction", "registration"] = "prediction"
+    # Along a degenerate horizontal translation the pose is point-to-point ICP's answer, or the IMU's
+    # prediction; along every other degenerate direction it is the prediction (see the module's docstring).
+    degenerate_pose: Literal["registration", "prediction"] = "registration"
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,6 +172,14 @@ def acting(report: DegeneracyReport, params: DegeneracyParams) -> DegeneracyRepo
     if params.keep_prior_along_degenerate or not report.degenerate:
         return report
     return replace(report, degenerate_mask=np.zeros(6, dtype=bool))
+
+
+def except_horizontal(report: DegeneracyReport) -> DegeneracyReport:
+    """The report with its degenerate horizontal translations (within 15 deg of the body's horizontal plane)
+    no longer flagged: the rest (heave, rotations) as found."""
+    horizontal = np.zeros(6, dtype=bool)
+    horizontal[3:] = np.abs(report.directions[5, 3:]) < _HORIZONTAL_COS
+    return replace(report, degenerate_mask=report.degenerate_mask & ~horizontal)
 
 
 def covariance(report: DegeneracyReport, params: DegeneracyParams) -> FloatArray:

@@ -8,7 +8,8 @@ Per scan (points already deskewed into B at the scan's reference instant):
 3. the adaptive threshold fed with the deviation between prediction and result, as kiss-icp does;
 4. point-to-plane matches against the map: the information matrix and the degeneracy report; optionally
    a Gauss-Newton point-to-plane refinement confined to the well-constrained directions, the degenerate
-   ones kept at the prediction (or left at ICP's answer: ``degeneracy.degenerate_pose``);
+   horizontal translations left at ICP's answer, the other degenerate ones kept at the prediction
+   (``degeneracy.degenerate_pose``);
 5. the map updated with the registered scan.
 """
 
@@ -166,6 +167,8 @@ class ScanToMap:
         act = dg.acting(report, p)
         if p.degenerate_pose == "prediction":
             T = dg.keep_prior_along(act, T, guess)
+        else:
+            T = dg.keep_prior_along(dg.except_horizontal(act), T, guess)
         for _ in range(self.params.refine_iterations):
             T = T @ so3.exp_se3(dg.subspace_step(matches.at(T, sigma), act))
         matches = matches.at(T, sigma)
