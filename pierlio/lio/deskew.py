@@ -81,18 +81,20 @@ def to_base(xyz_lidar: FloatArray, T_B_lidar: FloatArray) -> FloatArray:
     return np.asarray(xyz_lidar @ T_B_lidar[:3, :3].T + T_B_lidar[:3, 3], dtype=np.float64)
 
 
-# Points are moved with the motion at their instant rounded to this grid: at most 50 us off, 2.5 mm at
-# 50 m for a 1 rad/s roll (under the VLP-16's range noise), and a few hundred motion queries per sweep
-# instead of one per point (a third of the deskew's cost).
-DESKEW_STEP_NS = 100_000
+# The motion is evaluated on knots this far apart and each point moved by the affine map interpolated
+# linearly between its two knots: the chord of a 1 rad/s roll over 5 ms misses the arc by r (5 mrad)^2 / 8
+# (0.3 mm at 100 m), and a sweep needs 21 motion queries instead of one per point. The rounding to a 100 us
+# grid it replaces was 17 times coarser (2.5 mm at 50 m) and cost ~1.5 ms more per sweep.
+DESKEW_STEP_NS = 5_000_000
 _BASIS = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
 
 
 def deskew(
     cloud: PointCloud, T_B_lidar: FloatArray, motion: PointMotion | None, ref_ns: int, step_ns: int = DESKEW_STEP_NS
 ) -> FloatArray:
-    """(n, 3) the sweep's points in B at ``ref_ns``, each moved by ``motion`` from its own time on a grid of
-    ``step_ns`` (0: exactly at its own time); ``motion`` None: the rigid sweep, i.e. no deskew."""
+    """(n, 3) the sweep's points in B at ``ref_ns``, each moved by ``motion`` from its own time, interpolated
+    between knots at most ``step_ns`` apart (0: exactly at its own time); ``motion`` None: the rigid sweep,
+    i.e. no deskew."""
     points_B = to_base(np.asarray(cloud.xyz_m, dtype=np.float64), T_B_lidar)
     if motion is None or len(cloud) == 0:
         return points_B
@@ -100,13 +102,18 @@ def deskew(
     if step_ns <= 0:
         return motion.move_points(time_ns, points_B, ref_ns)
     t0, t1 = int(time_ns.min()), int(time_ns.max())
-    cell = (time_ns - t0) // step_ns
-    centers = np.minimum(t0 + np.arange(int(cell.max()) + 1, dtype=np.int64) * step_ns + step_ns // 2, t1)
-    # The motion of each grid instant as an affine map, from where it moves the origin and the unit vectors.
-    moved = motion.move_points(np.repeat(centers, 4), np.tile(_BASIS, (centers.size, 1)), ref_ns).reshape(-1, 4, 3)
+    gaps = max(-(-(t1 - t0) // step_ns), 1)
+    knots = t0 + (np.arange(gaps + 1, dtype=np.int64) * (t1 - t0)) // gaps
+    # The motion of each knot as an affine map, from where it moves the origin and the unit vectors.
+    moved = motion.move_points(np.repeat(knots, 4), np.tile(_BASIS, (knots.size, 1)), ref_ns).reshape(-1, 4, 3)
     offset = moved[:, 0]
     A = np.ascontiguousarray((moved[:, 1:] - offset[:, None, :]).transpose(0, 2, 1))
-    return so3.matvec(np.take(A, cell, axis=0), points_B) + np.take(offset, cell, axis=0)
+    u = (time_ns - t0) * (gaps / max(t1 - t0, 1))
+    j = np.minimum(u.astype(np.int64), gaps - 1)
+    f = (u - j)[:, None]
+    p0 = so3.matvec(np.take(A, j, axis=0), points_B) + np.take(offset, j, axis=0)
+    p1 = so3.matvec(np.take(A, j + 1, axis=0), points_B) + np.take(offset, j + 1, axis=0)
+    return np.asarray(p0 + f * (p1 - p0), dtype=np.float64)
 
 
 class ClampedMotion:

@@ -101,8 +101,8 @@ def test_constant_velocity_is_exact_for_a_constant_twist() -> None:
         ConstantVelocity(pose(0), 5, pose(0), 5)
 
 
-def test_the_time_grid_moves_points_as_their_own_instants_do() -> None:
-    """Deskewing on the 100 us grid against each point's exact instant, in a hard case: a 1 rad/s roll and
+def test_the_knots_move_points_as_their_own_instants_do() -> None:
+    """Deskewing between 5 ms knots against each point's exact instant, in a hard case: a 1 rad/s roll and
     1 m/s over the sweep, points out to 60 m."""
     rng = np.random.default_rng(3)
     n = 30_000
@@ -115,6 +115,6 @@ def test_the_time_grid_moves_points_as_their_own_instants_do() -> None:
     exact = deskew(cloud, np.eye(4), motion, ref, step_ns=0)
     grid = deskew(cloud, np.eye(4), motion, ref)
     worst = float(np.linalg.norm(grid - exact, axis=1).max())
-    # Bound: half a step of rotation at the farthest point, 50 us x 1 rad/s x 104 m = 5.2 mm.
-    assert worst < 5.3e-3, worst
-    assert worst > 0.0  # the grid is really used
+    # Bound: the chord's sagitta at the farthest point, 104 m x (5 ms x 1 rad/s)^2 / 8 = 0.33 mm.
+    assert worst < 3.4e-4, worst
+    assert worst > 0.0  # the knots are really used
