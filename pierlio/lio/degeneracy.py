@@ -40,8 +40,10 @@ floor, as before) the graph had no along-wall information at all, and an along-w
 start (the initialization cannot see it either) ran on, fed by a pitch error that nothing observes either.
 Measured on six calm open-sea runs beside the quay (seeds 3-7 for 45 s, seed 9 for 74 s; a state every
 0.2 s): with the prediction 0.07-17.7 m ATE (3.1, 8.2, 17.7, 0.09, 10.5, 0.07), with ICP's answer
-0.58-1.7 m (1.1, 0.58, 1.5, 1.0, 1.7, 0.76): bounded, yet worse than kiss-icp itself (0.23-0.45 m).
-On five bags in waves or under the pier: 0.034-0.051 m against 0.036-0.051 m with the prediction.
+0.58-1.7 m (1.1, 0.58, 1.5, 1.0, 1.7, 0.76), and 0.44-1.52 m once the deskew moved to 5 ms knots
+(0.60, 0.67, 1.04, 0.95, 1.52, 0.44): bounded, yet worse than kiss-icp itself (0.23-0.45 m). On five bags
+in waves or under the pier: 0.034-0.051 m against 0.036-0.051 m with the prediction (0.036-0.057 m with
+the knots).
 Keeping ICP's answer in heave and rotation too (under the deck the weakest direction mixes heave and sway)
 took the IMU-predicted registration chain in waves 0.31 m off instead of under 0.1.
 """
@@ -160,8 +162,7 @@ def analyse(matches: PlaneMatches, params: DegeneracyParams) -> DegeneracyReport
         localizability[block] = matches.weight @ counted
     share_bar = params.min_localizability_share * float(matches.weight.sum())
     needed = np.full(6, max(params.min_localizability, share_bar))
-    horizontal = np.abs(directions[5, 3:]) < _HORIZONTAL_COS  # translation axes mostly across body z
-    needed[3:][horizontal] = max(params.min_localizability_horizontal, share_bar)
+    needed[3:][_horizontal_translations(directions)] = max(params.min_localizability_horizontal, share_bar)
     mask = localizability < needed
     return DegeneracyReport(H, evals, lever, directions, localizability, mask)
 
@@ -178,8 +179,13 @@ def except_horizontal(report: DegeneracyReport) -> DegeneracyReport:
     """The report with its degenerate horizontal translations (within 15 deg of the body's horizontal plane)
     no longer flagged: the rest (heave, rotations) as found."""
     horizontal = np.zeros(6, dtype=bool)
-    horizontal[3:] = np.abs(report.directions[5, 3:]) < _HORIZONTAL_COS
+    horizontal[3:] = _horizontal_translations(report.directions)
     return replace(report, degenerate_mask=report.degenerate_mask & ~horizontal)
+
+
+def _horizontal_translations(directions: FloatArray) -> npt.NDArray[np.bool_]:
+    """(3,) which of the translation block's principal axes lie mostly across body z."""
+    return np.asarray(np.abs(directions[5, 3:]) < _HORIZONTAL_COS, dtype=bool)
 
 
 def covariance(report: DegeneracyReport, params: DegeneracyParams) -> FloatArray:

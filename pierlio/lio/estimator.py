@@ -298,7 +298,8 @@ class Estimator:
         traj = self._strapdown.propagate(_nav(prev.t_ns, prev.T_L_B, prev.v_L), prev.bias, imu, ref)
         motion = ClampedMotion(traj, prev.t_ns) if self.config.deskew == "imu" else None
         points = deskew(cloud, self.ex.T_B_lidar, motion, ref)
-        increment = so3.inverse(traj.pose_at(max(self._t_scan_last, prev.t_ns))) @ traj.pose_at(ref)
+        T_L_ref = traj.pose_at(ref)
+        increment = so3.inverse(traj.pose_at(max(self._t_scan_last, prev.t_ns))) @ T_L_ref
         guess = self._T_reg_last @ increment
         reg = self._frontend.register(points, ref, guess)
         healthy, reason = self._healthy(reg)
@@ -324,7 +325,7 @@ class Estimator:
         else:
             self.stats.lidar_rejected += 1
         smoother.add_keyframe(k, ref, pim, lidar_between=between)
-        self._surface_prior(smoother, k, ref, float(traj.pose_at(ref)[2, 3]))
+        self._surface_prior(smoother, k, ref, float(T_L_ref[2, 3]))
         self._k = k
         self._update(smoother)
         self._T_reg_state, self._chain_cov = self._T_reg_last, np.zeros((6, 6))
