@@ -74,7 +74,11 @@ class SmootherParams(StrictModel):
     """iSAM2's relinearization: every ``relinearize_skip`` updates, variables whose correction exceeds the
     threshold (in tangent units: rad, m, m/s) are relinearized."""
 
-    relinearize_threshold: float = Field(0.01, gt=0.0)
+    # 0.1 (LIO-SAM's too), not 0.01: at 0.01 the velocities and water levels of the last tens of seconds
+    # crossed it on every update (100-260 variables relinearized, each re-eliminating its path to the root:
+    # 11 ms per update on os_s9, 2 ms at 0.1). iSAM2 still solves for the full correction; only the
+    # linearization point lags, and ATE in waves and under the pier was unchanged (up30 0.036, os30 0.028).
+    relinearize_threshold: float = Field(0.1, gt=0.0)
     relinearize_skip: int = Field(1, ge=1)
     # Check only the variables near the top of the Bayes tree for relinearization (GTSAM's speed option:
     # without it every update scans every variable).
