@@ -110,10 +110,30 @@ def deskew(
     A = np.ascontiguousarray((moved[:, 1:] - offset[:, None, :]).transpose(0, 2, 1))
     u = (time_ns - t0) * (gaps / max(t1 - t0, 1))
     j = np.minimum(u.astype(np.int64), gaps - 1)
-    f = (u - j)[:, None]
-    p0 = so3.matvec(np.take(A, j, axis=0), points_B) + np.take(offset, j, axis=0)
-    p1 = so3.matvec(np.take(A, j + 1, axis=0), points_B) + np.take(offset, j + 1, axis=0)
-    return np.asarray(p0 + f * (p1 - p0), dtype=np.float64)
+    return _interpolate(points_B, j, u - j, A, offset)
+
+
+def _interpolate(points: FloatArray, j: IntArray, f: FloatArray, A: FloatArray, offset: FloatArray) -> FloatArray:
+    """(n, 3) each point moved by its knots' maps, p0 + f (p1 - p0) with p_i = A_i p + offset_i. A sweep's
+    points come in time order, so each knot interval is one slice and two small matrix products move it
+    (gathering a 3x3 matrix per point costs twice as much); other orders are sorted first."""
+    order = None if bool(np.all(j[1:] >= j[:-1])) else np.argsort(j, kind="stable")
+    if order is not None:
+        points, j, f = points[order], j[order], f[order]
+    bounds = np.searchsorted(j, np.arange(A.shape[0]))
+    out = np.empty_like(points)
+    for s in range(A.shape[0] - 1):
+        a, b = int(bounds[s]), int(bounds[s + 1])
+        if a == b:
+            continue
+        p = points[a:b]
+        p0, p1 = p @ A[s].T + offset[s], p @ A[s + 1].T + offset[s + 1]
+        out[a:b] = p0 + f[a:b, None] * (p1 - p0)
+    if order is None:
+        return out
+    unsorted = np.empty_like(out)
+    unsorted[order] = out
+    return unsorted
 
 
 class ClampedMotion:

@@ -118,3 +118,19 @@ def test_the_knots_move_points_as_their_own_instants_do() -> None:
     # Bound: the chord's sagitta at the farthest point, 104 m x (5 ms x 1 rad/s)^2 / 8 = 0.33 mm.
     assert worst < 3.4e-4, worst
     assert worst > 0.0  # the knots are really used
+
+
+def test_a_sweep_out_of_time_order_is_deskewed_point_for_point_alike() -> None:
+    """Drivers may hand a sweep in firing order or not (dual returns, merged packets): the knot slices are
+    built on the time-sorted points and every point comes back in its own place."""
+    rng = np.random.default_rng(5)
+    n = 5_000
+    time_ns = np.sort(rng.integers(0, 100_000_000, n)).astype(np.int64) + 5 * SECOND_NS
+    xyz = rng.uniform(-30.0, 30.0, (n, 3))
+    T_b = so3.transform(so3.exp_so3(np.array([0.05, -0.02, 0.1])), np.array([0.1, 0.05, 0.0]))
+    motion = ConstantVelocity(np.eye(4), 4_900_000_000, T_b, 5_000_000_000)
+    in_order = deskew(_cloud(xyz, time_ns), np.eye(4), motion, int(time_ns.max()))
+    shuffle = rng.permutation(n)
+    shuffled = deskew(_cloud(xyz[shuffle], time_ns[shuffle]), np.eye(4), motion, int(time_ns.max()))
+    np.testing.assert_allclose(shuffled, in_order[shuffle], atol=1e-12)
+    assert float(np.linalg.norm(in_order - xyz, axis=1).max()) > 0.01  # the motion really moved them
