@@ -110,7 +110,7 @@ def deskew(
     A = np.ascontiguousarray((moved[:, 1:] - offset[:, None, :]).transpose(0, 2, 1))
     u = (time_ns - t0) * (gaps / max(t1 - t0, 1))
     j = np.minimum(u.astype(np.int64), gaps - 1)
-    return _interpolate(points_B, j, u - j, A, offset)
+    return _interpolate(points_B, j, np.asarray(u - j, dtype=np.float64), A, offset)
 
 
 def _interpolate(points: FloatArray, j: IntArray, f: FloatArray, A: FloatArray, offset: FloatArray) -> FloatArray:
