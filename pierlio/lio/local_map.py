@@ -20,7 +20,12 @@ FloatArray = npt.NDArray[np.float64]
 
 class LocalMap:
     def __init__(
-        self, voxel_size_m: float, max_distance_m: float, max_points_per_voxel: int, tree_refresh_updates: int = 1
+        self,
+        voxel_size_m: float,
+        max_distance_m: float,
+        max_points_per_voxel: int,
+        tree_refresh_updates: int = 1,
+        tree_refresh_change: float = 0.0,
     ) -> None:
         if voxel_size_m <= 0 or max_distance_m <= voxel_size_m or max_points_per_voxel < 1:
             raise ConfigError(
@@ -29,9 +34,12 @@ class LocalMap:
             )
         if tree_refresh_updates < 1:
             raise ConfigError(f"local map: tree_refresh_updates must be at least 1, got {tree_refresh_updates}")
+        if not 0.0 <= tree_refresh_change < 1.0:
+            raise ConfigError(f"local map: tree_refresh_change must be in [0, 1), got {tree_refresh_change}")
         self.voxel_size_m = voxel_size_m
         self.voxel_map = VoxelHashMap(voxel_size_m, max_distance_m, max_points_per_voxel)
         self._refresh = tree_refresh_updates
+        self._refresh_change = tree_refresh_change
         self._points: FloatArray | None = None
         self._index: tuple[cKDTree, FloatArray] | None = None
         self._updates_since_index = 0
@@ -56,15 +64,23 @@ class LocalMap:
         return self._points
 
     def plane_index(self) -> tuple[cKDTree, FloatArray]:
-        """A KD-tree and the points it indexes, rebuilt every ``tree_refresh_updates`` map updates: plane
-        fitting tolerates a map a scan or two old (the surfaces do not move), and the build is the front
-        end's largest numpy cost. Unbalanced and uncompacted: twice as fast to build, the few hundred
-        queries per scan barely notice."""
-        if self._index is None or self._updates_since_index >= self._refresh:
+        """A KD-tree and the points it indexes. Rebuilt when the map's point count has changed by more than
+        ``tree_refresh_change`` of the indexed count, and at least every ``tree_refresh_updates`` map
+        updates. Plane fitting tolerates a map a few scans old (the surfaces do not move); what it does
+        not tolerate is a young map's tree (most planes missing: 0.17 m errors in the first scans), and a
+        young map is one whose count still changes. The build is the front end's largest numpy cost.
+        Unbalanced and uncompacted: twice as fast to build, the few hundred queries per scan barely notice."""
+        if self._index is None or self._updates_since_index >= self._refresh or self._changed():
             points = self.points()
             self._index = (cKDTree(points, leafsize=32, balanced_tree=False, compact_nodes=False), points)
             self._updates_since_index = 0
         return self._index
+
+    def _changed(self) -> bool:
+        if self._index is None or self._updates_since_index == 0:
+            return self._index is None
+        indexed = self._index[1].shape[0]
+        return bool(abs(self.points().shape[0] - indexed) > self._refresh_change * indexed)
 
     def __len__(self) -> int:
         return int(self.points().shape[0])

@@ -54,9 +54,12 @@ class FrontendParams(StrictModel):
     min_motion_threshold_m: float = Field(0.1, ge=0.0)
     refine: bool = True
     refine_iterations: int = Field(2, ge=1, le=20)
-    # How often the plane-fitting KD-tree is rebuilt. Every third scan saves ~0.6 ms per scan on a long run,
-    # but while the map is young a stale tree misses most planes (0.17 m errors in the first scans): every scan.
-    tree_refresh_scans: int = Field(1, ge=1, le=20)
+    # When the plane-fitting KD-tree is rebuilt: once the map's point count has changed by this share since
+    # the last build (a young map grows by more every scan), and at least every so many scans. On os_s9 it
+    # is rebuilt on one scan in 10-15 (1.2 ms per build); rebuilding every scan did not change the ATE in
+    # waves or under the pier (see local_map.py).
+    tree_refresh_change: float = Field(0.02, ge=0.0, lt=1.0)
+    tree_refresh_scans: int = Field(10, ge=1, le=50)
     degeneracy: dg.DegeneracyParams = dg.DegeneracyParams()
 
     @model_validator(mode="after")
@@ -110,8 +113,9 @@ class ScanToMap:
     def __init__(self, params: FrontendParams) -> None:
         self.params = params
         self.local_map = LocalMap(
-            params.voxel_size_m, params.map_distance_m, params.max_points_per_voxel, params.tree_refresh_scans
-        )
+            params.voxel_size_m, params.map_distance_m, params.max_points_per_voxel, params.tree_refresh_scans,
+            params.tree_refresh_change,
+        )  # fmt: skip
         self._icp = Registration(params.max_iterations, params.convergence_criterion, params.max_threads)
         kiss = KISSConfig(
             data=DataConfig(max_range=params.max_range_m, min_range=params.min_range_m),

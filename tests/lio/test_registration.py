@@ -115,19 +115,27 @@ def test_the_first_scan_starts_the_map_and_a_bare_scan_is_refused() -> None:
 
 def test_the_plane_index_is_rebuilt_as_configured() -> None:
     rng = np.random.default_rng(1)
-    local_map = LocalMap(0.5, 50.0, 20, tree_refresh_updates=2)
-    local_map.update(rng.uniform(-10, 10, (2000, 3)), np.eye(4))
+    wall = rng.uniform(-10, 10, (4000, 3))
+    local_map = LocalMap(0.5, 50.0, 20, tree_refresh_updates=3, tree_refresh_change=0.05)
+    local_map.update(wall, np.eye(4))
     first = local_map.plane_index()
-    local_map.update(rng.uniform(-10, 10, (2000, 3)), np.eye(4))
-    assert local_map.plane_index() is first  # one update old: still used
-    assert len(local_map) > first[1].shape[0]
-    local_map.update(rng.uniform(-10, 10, (2000, 3)), np.eye(4))
-    tree, indexed = local_map.plane_index()
-    assert indexed.shape[0] == len(local_map) and tree.n == len(local_map)
+    local_map.update(wall, np.eye(4))  # the same surfaces again: the voxels are full, the count barely moves
+    assert abs(len(local_map) - first[1].shape[0]) <= 0.05 * first[1].shape[0]
+    assert local_map.plane_index() is first
+    local_map.update(wall + np.array([25.0, 0.0, 0.0]), np.eye(4))  # new surfaces: the count changes, a new tree
+    second = local_map.plane_index()
+    assert second is not first and second[0].n == len(local_map) == second[1].shape[0]
+    for _ in range(2):  # no change, but the age bound: rebuilt at the third update
+        local_map.update(wall, np.eye(4))
+        assert local_map.plane_index() is second
+    local_map.update(wall, np.eye(4))
+    assert local_map.plane_index() is not second
     local_map.clear()
     assert local_map.empty() and len(local_map) == 0
     with pytest.raises(ConfigError, match="tree_refresh_updates"):
         LocalMap(0.5, 50.0, 20, tree_refresh_updates=0)
+    with pytest.raises(ConfigError, match="tree_refresh_change"):
+        LocalMap(0.5, 50.0, 20, tree_refresh_change=1.0)
     with pytest.raises(ConfigError, match="voxel size"):
         LocalMap(0.5, 0.2, 20)
 
