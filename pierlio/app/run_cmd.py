@@ -102,6 +102,8 @@ def write_outputs(result: RunResult, cfg: EstimatorConfig, out: Path, alignment:
         "scans_dropped": dict(stats.scans_dropped),
         "recoveries": stats.recoveries,
         "smoother_errors": stats.smoother_errors,
+        "ahrs_factors": stats.ahrs_factors,
+        "ahrs_skipped": dict(stats.ahrs_skipped),
         "extrinsics": result.extrinsics.source,
         "T_ENU_L": None if result.T_ENU_L is None else np.asarray(result.T_ENU_L).tolist(),
     }

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 from pydantic import Field
@@ -82,6 +83,18 @@ class SurfaceParams(StrictModel):
     level_walk_m_per_sqrt_s: float = Field(0.005, gt=0.0)  # 0.3 m in an hour: tides
 
 
+class AhrsParams(StrictModel):
+    """The optional AHRS roll/pitch factor (fusion/attitude.py): off by default, since a 6-axis IMU is
+    enough and the graph's gravity already pins roll and pitch; on, it bounds a slow tilt drift where the
+    LiDAR constrains attitude weakly. The sigma is the AHRS's dynamic roll/pitch accuracy (3DM-GX5-25:
+    0.25 deg static, under 1 deg dynamic), its error correlated over ``correlation_time_s``."""
+
+    enabled: bool = False
+    roll_pitch_sigma_rad: float = Field(math.radians(0.5), gt=0.0, le=0.5)
+    correlation_time_s: float = Field(30.0, ge=0.0)
+    max_offset_s: float = Field(0.02, gt=0.0, le=1.0)  # an AHRS sample this far from the state at most
+
+
 class EstimatorConfig(StrictModel):
     frontend: FrontendParams = FrontendParams()
     fusion: FusionParams = FusionParams()
@@ -91,6 +104,7 @@ class EstimatorConfig(StrictModel):
     health: HealthParams = HealthParams()
     gnss: GnssUseParams = GnssUseParams()
     surface: SurfaceParams = SurfaceParams()
+    ahrs: AhrsParams = AhrsParams()
     deskew: Literal["imu", "none"] = "imu"
     # A scan becomes a smoother state this often (and at every keyframe and untrusted registration); the
     # scans between hang from the state before them (see scan_chain.py). 0: every scan is a state. At 0.3 s

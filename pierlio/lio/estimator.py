@@ -22,10 +22,12 @@ from collections import Counter, deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from gtsam.symbol_shorthand import W
+from gtsam.symbol_shorthand import W, X
 
 from pierlio.core.errors import NavError, PierlioError
 from pierlio.drivers.types import FixQuality, GnssFix, ImuSample, PointCloud
+from pierlio.fusion import attitude
+from pierlio.fusion.errors import FusionError
 from pierlio.fusion.gnss import fix_covariance
 from pierlio.fusion.preintegration import ImuBias, ImuPreintegrator
 from pierlio.fusion.records import KeyframeState
@@ -43,6 +45,9 @@ from pierlio.lio.scan_chain import AnchoredScan, ScanChain, compose_covariance
 
 FloatArray = np.ndarray
 INIT_REASON = "initialization"  # the reason of the records of the scans the initialization registered
+
+
+_AHRS_KEPT_NS = 10_000_000_000  # AHRS orientations kept behind the newest one
 
 
 @dataclass(frozen=True)
@@ -93,6 +98,8 @@ class EstimatorStats:
     init_attempts: int = 0
     init_failure: str = ""  # why the last initialization attempt was refused
     smoother_errors: int = 0
+    ahrs_factors: int = 0
+    ahrs_skipped: Counter[str] = field(default_factory=Counter)  # states without an AHRS factor, and why
     processing_s: float = 0.0
 
 
@@ -124,11 +131,17 @@ class Estimator:
         self._finished: list[tuple[int, FloatArray]] = []  # states of smoothers retired by a recovery
         sp = config.surface
         self._level = WaterLevel(LevelParams(sp.height_sigma_m, sp.level_walk_m_per_sqrt_s))
+        self._ahrs: deque[tuple[int, tuple[float, float, float, float]]] = deque()  # (stamp, quat_wxyz)
+        self._ahrs_last_ns: int | None = None  # the state time of the last AHRS factor
 
     # ---- input -------------------------------------------------------------------------------------------
 
     def add_imu(self, sample: ImuSample) -> None:
         self.imu.append(sample)
+        if self.config.ahrs.enabled and sample.quat_wxyz is not None:
+            self._ahrs.append((sample.stamp_ns, sample.quat_wxyz))
+            while self._ahrs[0][0] < sample.stamp_ns - _AHRS_KEPT_NS:  # states come 0.2 s apart: a bound
+                self._ahrs.popleft()
         self._process_ready()
 
     def add_gnss(self, fix: GnssFix) -> None:
@@ -326,6 +339,7 @@ class Estimator:
             self.stats.lidar_rejected += 1
         smoother.add_keyframe(k, ref, pim, lidar_between=between)
         self._surface_prior(smoother, k, ref, float(T_L_ref[2, 3]))
+        self._tilt_prior(smoother, k, ref)
         self._k = k
         self._update(smoother)
         self._T_reg_state, self._chain_cov = self._T_reg_last, np.zeros((6, 6))
@@ -351,6 +365,30 @@ class Estimator:
         factors, values = self._level.factors_for(k, t_ns, z_guess_m, level)
         for i, factor in enumerate(factors):
             smoother.add_factor(factor, values if i == 0 else None)
+
+    def _tilt_prior(self, smoother: Smoother, k: int, t_ns: int) -> None:
+        """The AHRS's up direction at state ``k`` (the sample nearest its time), when configured."""
+        p = self.config.ahrs
+        if not p.enabled:
+            return
+        max_offset_ns = round(p.max_offset_s * 1e9)
+        while len(self._ahrs) > 1 and self._ahrs[1][0] <= t_ns:
+            self._ahrs.popleft()  # keep the last sample at or before t and everything after
+        near = [a for a in itertools.islice(self._ahrs, 2) if abs(a[0] - t_ns) <= max_offset_ns]
+        if not near:
+            self.stats.ahrs_skipped["no AHRS orientation near the state"] += 1
+            return
+        _, quat = min(near, key=lambda a: abs(a[0] - t_ns))
+        try:
+            up_B = attitude.up_in_base(quat, self.ex.T_B_imu[:3, :3])
+        except FusionError:
+            self.stats.ahrs_skipped["not a unit quaternion"] += 1
+            return
+        interval_s = (t_ns - self._ahrs_last_ns) / 1e9 if self._ahrs_last_ns is not None else p.correlation_time_s
+        sigma = attitude.inflated_sigma(p.roll_pitch_sigma_rad, p.correlation_time_s, interval_s)
+        smoother.add_factor(attitude.tilt_factor(X(k), up_B, sigma))
+        self._ahrs_last_ns = t_ns
+        self.stats.ahrs_factors += 1
 
     def _trim_imu(self, t_ns: int) -> None:
         history = self.config.imu_history_s

@@ -211,3 +211,53 @@ def test_a_live_run_keeps_a_bounded_imu_history(wavy_pier: Path) -> None:
     truth_t = np.array([t.stamp_ns for t in truth], dtype=np.int64)
     truth_T = np.array([odometry_pose(t) for t in truth])
     assert ate(stamps, poses, truth_t, truth_T, "first-pose").rmse_m <= 0.10
+
+
+def _tilted_run(bag: Path, config: EstimatorConfig, pitch_deg: float, every_nan: int = 0) -> tuple[Estimator, float]:
+    """Run with each AHRS orientation turned by ``pitch_deg`` about the IMU's y axis (every ``every_nan``-th
+    one NaN); return the estimator and the states' mean attitude error about that axis, in degrees."""
+    from scipy.spatial.transform import Rotation
+
+    turn = Rotation.from_euler("y", pitch_deg, degrees=True)
+    with open_recording(bag) as rec:
+        ex = extrinsics_from_recording(rec)
+        estimator, truth = Estimator(config, ex), []
+        for n, item in enumerate(rec.measurements({"scan", "imu", "truth"})):
+            r = item.record
+            if isinstance(r, ImuSample) and r.quat_wxyz is not None:
+                w, x, y, z = r.quat_wxyz
+                qx, qy, qz, qw = (Rotation.from_quat([x, y, z, w]) * turn).as_quat()
+                quat = (float("nan"),) * 4 if every_nan and n % every_nan == 0 else (qw, qx, qy, qz)
+                estimator.add_imu(dataclasses.replace(r, quat_wxyz=quat))
+            elif isinstance(r, ImuSample):
+                estimator.add_imu(r)
+            elif isinstance(r, PointCloud):
+                estimator.add_scan(r)
+            elif isinstance(r, OdometrySample):
+                truth.append(r)
+    estimator.finish()
+    stamps, poses = estimator.trajectory()
+    truth_t = np.array([t.stamp_ns for t in truth], dtype=np.int64)
+    truth_T = np.array([odometry_pose(t) for t in truth])
+    axis_B = ex.T_B_imu[:3, :3] @ [0.0, 1.0, 0.0]
+    i = np.clip(np.searchsorted(truth_t, stamps), 0, len(truth_t) - 1)
+    relative = Rotation.from_matrix(np.transpose(truth_T[i][:, :3, :3], (0, 2, 1)) @ poses[:, :3, :3])
+    errors = relative.as_rotvec() @ axis_B
+    return estimator, float(np.degrees(np.mean(errors)))
+
+
+def test_the_ahrs_roll_pitch_factor_is_optional_pulls_toward_the_ahrs_and_skips_bad_samples(wavy_pier: Path) -> None:
+    """Off: no factor. On with the simulated AHRS (0.25 deg, 30 s correlated): a factor at nearly every state
+    and no harm. On with an AHRS 3 deg off in pitch, trusted (no inflation): the states' pitch follows it,
+    which a sign or axis error in the factor would not do; NaN orientations are skipped and counted."""
+    off, pitch_off = _tilted_run(wavy_pier, EstimatorConfig(use_gnss=False), 0.0)
+    assert off.stats.ahrs_factors == 0
+    on_cfg = EstimatorConfig.model_validate({"use_gnss": False, "ahrs": {"enabled": True}})
+    on, pitch_on = _tilted_run(wavy_pier, on_cfg, 0.0, every_nan=7)
+    # Every state after the initialization's (about 20) either has its factor or says why not.
+    skipped = on.stats.ahrs_skipped["not a unit quaternion"]
+    assert skipped > 0 and on.stats.ahrs_factors + skipped >= on.stats.states - 30, on.stats
+    assert abs(pitch_on - pitch_off) < 0.3, (pitch_on, pitch_off)
+    trusted = {"use_gnss": False, "ahrs": {"enabled": True, "correlation_time_s": 0.0}}
+    _, pitch_biased = _tilted_run(wavy_pier, EstimatorConfig.model_validate(trusted), 3.0)
+    assert pitch_biased - pitch_off > 1.0, (pitch_biased, pitch_off)
