@@ -34,6 +34,19 @@ def _edge_ms(processing_ms: list[float]) -> tuple[float, float]:
     return sum(head) / len(head), sum(tail) / len(tail)
 
 
+def _stage_table(rows: list[tuple[str, int, dict[str, float]]]) -> Table:
+    """Ours per stage, ms per scan (registration's own parts indented under it)."""
+    names = sorted({n for _, _, stages in rows for n in stages}, key=lambda n: (n.split(":")[0], n))
+    table = Table(title="ours by stage, ms per scan (tracked scans; the rest: initialization, bookkeeping)")
+    table.add_column("stage")
+    for bag, _, _ in rows:
+        table.add_column(bag)
+    for name in names:
+        label = "  " + name.split(": ", 1)[1] if ": " in name else name
+        table.add_row(label, *[f"{1e3 * stages.get(name, 0.0) / max(n, 1):.2f}" for _, n, stages in rows])
+    return table
+
+
 def main(bags: list[Path]) -> None:
     table = Table(title="estimator vs plain kiss-icp, same bags")
     for col in (
@@ -48,12 +61,14 @@ def main(bags: list[Path]) -> None:
         "kiss ATE m",
     ):
         table.add_column(col)
+    stage_rows: list[tuple[str, int, dict[str, float]]] = []
     for bag in bags:
         with open_recording(bag) as rec:
             ours = run_estimator(rec, EstimatorConfig(use_gnss=False))
         with open_recording(bag) as rec:
             peer = run_kiss_icp(rec)
         scans = max(ours.stats.scans, 1)
+        stage_rows.append((bag.name, scans, dict(ours.stats.stage_s)))
         ours_ms, kiss_ms = 1e3 * ours.stats.processing_s / scans, 1e3 * peer.processing_s / max(len(peer.stamps_ns), 1)
         e_ours = ate(ours.stamps_ns, ours.T_L_B, ours.truth_stamps_ns, ours.truth_T).rmse_m
         e_kiss = ate(peer.stamps_ns, peer.T_L_B, peer.truth_stamps_ns, peer.truth_T).rmse_m
@@ -64,6 +79,7 @@ def main(bags: list[Path]) -> None:
             f"{ours.duration_s / ours.stats.processing_s:.1f}", f"{e_ours:.3f}", f"{e_kiss:.3f}",
         )  # fmt: skip
     Console(width=160).print(table)
+    Console(width=160).print(_stage_table(stage_rows))
 
 
 if __name__ == "__main__":

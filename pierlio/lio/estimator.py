@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections import Counter, deque
+from collections import Counter, defaultdict, deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -101,6 +101,8 @@ class EstimatorStats:
     ahrs_factors: int = 0
     ahrs_skipped: Counter[str] = field(default_factory=Counter)  # states without an AHRS factor, and why
     processing_s: float = 0.0
+    # Where processing_s went on the tracked scans (the rest is initialization and bookkeeping).
+    stage_s: defaultdict[str, float] = field(default_factory=lambda: defaultdict(float))
 
 
 class Estimator:
@@ -307,14 +309,20 @@ class Estimator:
         if ref <= self._t_scan_last:
             self.stats.scans_dropped["not after the last scan"] += 1
             return
+        stage = time.perf_counter()
         imu = self.imu.between(prev.t_ns, ref)
         traj = self._strapdown.propagate(_nav(prev.t_ns, prev.T_L_B, prev.v_L), prev.bias, imu, ref)
+        stage = self._stage("propagation", stage)
         motion = ClampedMotion(traj, prev.t_ns) if self.config.deskew == "imu" else None
         points = deskew(cloud, self.ex.T_B_lidar, motion, ref)
+        stage = self._stage("deskew", stage)
         T_L_ref = traj.pose_at(ref)
         increment = so3.inverse(traj.pose_at(max(self._t_scan_last, prev.t_ns))) @ T_L_ref
         guess = self._T_reg_last @ increment
         reg = self._frontend.register(points, ref, guess)
+        self._stage("registration", stage)
+        for name, ms in reg.timing_ms.items():
+            self.stats.stage_s["registration: " + name] += ms / 1e3
         healthy, reason = self._healthy(reg)
         scan_period_ns = ref - self._t_scan_last
         if healthy:
@@ -395,11 +403,20 @@ class Estimator:
         if history is not None:
             self.imu.trim_before(t_ns - int(history * 1e9))
 
+    def _stage(self, name: str, since: float) -> float:
+        """Book the time since ``since`` to stage ``name``; return now (the next stage's start)."""
+        now = time.perf_counter()
+        self.stats.stage_s[name] += now - since
+        return now
+
     def _update(self, smoother: Smoother) -> None:
+        since = time.perf_counter()
         try:
             smoother.update()
+            self._stage("smoother", since)
             self._level.committed()
         except PierlioError:
+            self._stage("smoother", since)
             self._level.rollback()
             # The failed batch (and the state it added) is gone: continue from the last good state.
             self.stats.smoother_errors += 1
@@ -483,7 +500,9 @@ class Estimator:
         return False
 
     def _close_loop(self, smoother: Smoother, k: int, points_B: FloatArray, T: FloatArray) -> str:
+        since = time.perf_counter()
         found = self._loops.search(k, points_B, T, lambda: dict(zip(*self._keyed_poses(), strict=True)))
+        self._stage("loop search", since)
         if found is None:
             return ""
         self.stats.loop_candidates += 1

@@ -57,6 +57,11 @@ def test_under_pier_in_waves_beats_kiss_icp(wavy_pier: Path) -> None:
     # A pose at every scan, from a smoother that holds only some of them as states (every 0.3 s, keyframes).
     assert len(ours.stamps_ns) >= 0.95 * ours.stats.scans
     assert ours.stats.states <= 0.6 * ours.stats.scans, ours.stats
+    # The per-stage times (the speed benchmark's breakdown) are parts of the processing time.
+    stages = ours.stats.stage_s
+    top = sum(v for k, v in stages.items() if ": " not in k)
+    assert 0.5 * ours.stats.processing_s < top <= ours.stats.processing_s, dict(stages)
+    assert 0 < stages["registration: icp"] < stages["registration"], dict(stages)
     assert mine.rmse_m <= 0.10, mine
     assert mine.rmse_m * 1.5 <= theirs.rmse_m, (mine, theirs)
 

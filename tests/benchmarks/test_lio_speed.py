@@ -1,0 +1,32 @@
+"""The speed benchmark's per-stage table: every stage of every bag, per scan, registration's parts under it."""
+
+from __future__ import annotations
+
+import io
+
+from rich.console import Console
+
+from pierlio.benchmarks.lio_speed import _edge_ms, _stage_table
+
+
+def test_the_stage_table_shows_every_stage_per_scan() -> None:
+    rows = [
+        ("a", 100, {"registration": 0.5, "registration: icp": 0.2, "smoother": 0.1}),
+        ("b", 50, {"registration": 0.5, "deskew": 0.05}),
+    ]
+    out = io.StringIO()
+    Console(file=out, width=200).print(_stage_table(rows))
+    text = out.getvalue()
+    lines = {line.split("│")[1].strip(): line for line in text.splitlines() if line.count("│") >= 3}
+    assert "5.00" in lines["registration"] and "10.00" in lines["registration"]  # 0.5 s over 100 and 50 scans
+    assert "2.00" in lines["icp"] and "0.00" in lines["icp"]  # a stage one bag lacks shows as zero
+    assert "1.00" in lines["deskew"]
+    # Registration's parts sit right under it.
+    order = [key for key in lines if key in ("registration", "icp", "smoother")]
+    assert order == ["registration", "icp", "smoother"]
+
+
+def test_edge_times_of_an_empty_run_are_nan() -> None:
+    first, last = _edge_ms([])
+    assert first != first and last != last
+    assert _edge_ms([1.0, 3.0]) == (2.0, 2.0)
