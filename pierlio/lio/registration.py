@@ -1,8 +1,8 @@
 """Scan-to-map registration: kiss-icp's pieces driven by the IMU-predicted pose, with degeneracy-aware output.
 
 Per scan (points already deskewed into B at the scan's reference instant):
-1. two voxel levels as kiss-icp does: the scan at half a voxel (what the map gets) and, from it, at 1.5
-   voxels (what ICP registers);
+1. two voxel levels as kiss-icp does: the scan at a fifth of a voxel (what the map gets; kiss-icp takes half,
+   see ``frame_voxel_share``) and, from it, at 1.5 voxels (what ICP registers);
 2. kiss-icp's point-to-point ICP against the local voxel map, starting from the predicted pose, with its
    adaptive threshold (3 sigma correspondence gate, sigma the robust kernel);
 3. the adaptive threshold fed with the deviation between prediction and result, as kiss-icp does;
@@ -45,6 +45,12 @@ class FrontendParams(StrictModel):
     min_range_m: float = Field(1.0, ge=0.0)  # the boat's own mast, antenna and crew
     max_range_m: float = Field(60.0, gt=0.0)
     voxel_size_m: float = Field(1.0, gt=0.0, le=5.0)
+    # The scan the map gets is voxelized at this share of the voxel (kiss-icp: 0.5). At 0.5 a young map
+    # samples a quay wall 0.5 m apart, and point-to-point ICP along the wall snaps to those samples: on
+    # calm open-sea bags beside a quay the registration chain fell 0.8 m behind in the first 3 s (kiss-icp,
+    # at its 0.6 m voxel and 0.3 m frame, 0.18 m), and the ATE over 12 seeds averaged 0.80 m against
+    # kiss-icp's 0.32. At 0.2 the same bags averaged 0.23 m; waves and under-pier bags were as good or better.
+    frame_voxel_share: float = Field(0.2, gt=0.0, le=1.0)
     max_points_per_voxel: int = Field(20, ge=1, le=100)
     map_max_distance_m: float | None = Field(None, gt=0.0)  # None: max_range_m
     max_iterations: int = Field(500, ge=1)
@@ -151,9 +157,10 @@ class ScanToMap:
         return self._result(stamp_ns, T, guess, matches, report, sigma, source.shape[0], timing)
 
     def voxelize(self, points_B: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """(the scan at half a voxel for the map, the scan at 1.5 voxels for ICP), as kiss-icp does."""
+        """(the scan for the map at ``frame_voxel_share`` of a voxel, the scan at 1.5 voxels for ICP)."""
         v = self.params.voxel_size_m
-        frame = np.asarray(voxel_down_sample(points_B, 0.5 * v), dtype=np.float64).reshape(-1, 3)
+        frame = np.asarray(voxel_down_sample(points_B, self.params.frame_voxel_share * v), dtype=np.float64)
+        frame = frame.reshape(-1, 3)
         source = np.asarray(voxel_down_sample(frame, 1.5 * v), dtype=np.float64).reshape(-1, 3)
         return frame, source
 

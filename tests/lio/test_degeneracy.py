@@ -75,13 +75,17 @@ def test_an_end_wall_closes_the_degeneracy() -> None:
     np.testing.assert_allclose(cov @ report.information, np.eye(6), atol=1e-6)  # nothing floored: the inverse
 
 
-def _wall_pair(refine: bool, along: str = "prediction") -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+def _wall_pair(
+    refine: bool, along: str = "prediction", frame_share: float = 0.5
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
     """Two scans of the long wall, 0.8 m apart along it; the second's prediction is off by 0.3 m along the
     wall (what an IMU prediction error would be), 0.12 m across it, 6 cm in height and by up to 0.8 deg.
+    The map gets the first scan at ``frame_share`` of the voxel (kiss-icp's 0.5 unless said).
     Returns (truth, prediction, result, degenerate)."""
     rng = np.random.default_rng(1)
     degeneracy = dg.DegeneracyParams.model_validate({"degenerate_pose": along})
-    reg = ScanToMap(FrontendParams(voxel_size_m=0.5, refine=refine, degeneracy=degeneracy))
+    params = FrontendParams(voxel_size_m=0.5, refine=refine, degeneracy=degeneracy, frame_voxel_share=frame_share)
+    reg = ScanToMap(params)
     T0 = pose(0.0, 0.0, 0.0, 2.0, -1.0, 0.0)
     T1 = pose(0.8, 0.1, 0.05, 3.0, 0.0, 2.0)
     reg.register(scan_at(rng, T0, end_wall=False), 0, T0)
@@ -104,6 +108,10 @@ def test_subspace_refinement_keeps_the_prior_along_the_wall_and_fixes_the_rest()
     print(f"wall: along-wall error {error[0]:+.3f} m refined, {plain[0, 3] - truth[0, 3]:+.3f} m plain kiss-icp, "
           f"{predicted_along:+.3f} m predicted")  # fmt: skip
     assert abs(plain[0, 3] - guess[0, 3]) > 0.2
+    # The slide is the snap to the map's samples of the wall: a map sampled at a fifth of a voxel (the
+    # default) slides less than half as far.
+    _, _, finer, _ = _wall_pair(refine=False, frame_share=0.2)
+    assert abs(finer[0, 3] - guess[0, 3]) < 0.5 * abs(plain[0, 3] - guess[0, 3]), (finer[0, 3], plain[0, 3])
 
 
 def test_the_registration_may_keep_icps_answer_along_the_wall_instead() -> None:
