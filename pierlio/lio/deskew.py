@@ -95,12 +95,12 @@ def deskew(
     """(n, 3) the sweep's points in B at ``ref_ns``, each moved by ``motion`` from its own time, interpolated
     between knots at most ``step_ns`` apart (0: exactly at its own time); ``motion`` None: the rigid sweep,
     i.e. no deskew."""
-    points_B = to_base(np.asarray(cloud.xyz_m, dtype=np.float64), T_B_lidar)
+    xyz = np.asarray(cloud.xyz_m, dtype=np.float64)
     if motion is None or len(cloud) == 0:
-        return points_B
+        return to_base(xyz, T_B_lidar)
     time_ns = np.asarray(cloud.time_ns, dtype=np.int64)
     if step_ns <= 0:
-        return motion.move_points(time_ns, points_B, ref_ns)
+        return motion.move_points(time_ns, to_base(xyz, T_B_lidar), ref_ns)
     t0, t1 = int(time_ns.min()), int(time_ns.max())
     gaps = max(-(-(t1 - t0) // step_ns), 1)
     knots = t0 + (np.arange(gaps + 1, dtype=np.int64) * (t1 - t0)) // gaps
@@ -108,9 +108,13 @@ def deskew(
     moved = motion.move_points(np.repeat(knots, 4), np.tile(_BASIS, (knots.size, 1)), ref_ns).reshape(-1, 4, 3)
     offset = moved[:, 0]
     A = np.ascontiguousarray((moved[:, 1:] - offset[:, None, :]).transpose(0, 2, 1))
+    # The mounting folded into each knot's map, A (R p + t) + o = (A R) p + (A t + o): the sweep's points
+    # are moved once, straight from the sensor frame.
+    R, t = T_B_lidar[:3, :3], T_B_lidar[:3, 3]
+    A_lidar, offset_lidar = A @ R, A @ t + offset
     u = (time_ns - t0) * (gaps / max(t1 - t0, 1))
     j = np.minimum(u.astype(np.int64), gaps - 1)
-    return _interpolate(points_B, j, np.asarray(u - j, dtype=np.float64), A, offset)
+    return _interpolate(xyz, j, np.asarray(u - j, dtype=np.float64), A_lidar, offset_lidar)
 
 
 def _interpolate(points: FloatArray, j: IntArray, f: FloatArray, A: FloatArray, offset: FloatArray) -> FloatArray:

@@ -136,7 +136,9 @@ class ScanToMap:
         timing: dict[str, float] = {}
         tic = time.perf_counter()
         points = np.asarray(points_B, dtype=np.float64).reshape(-1, 3)
-        frame, source = self.voxelize(points[np.isfinite(points).all(axis=1)])  # a NaN would poison ICP
+        if not np.isfinite(points.sum()):  # a NaN would poison ICP (one sum: the usual sweep has none)
+            points = points[np.isfinite(points).all(axis=1)]
+        frame, source = self.voxelize(points)
         timing["voxelize"] = _ms(tic)
         guess = np.asarray(T_L_B_guess, dtype=np.float64)
         if self.local_map.empty():

@@ -112,10 +112,13 @@ def test_the_knots_move_points_as_their_own_instants_do() -> None:
     T_b = so3.transform(so3.exp_so3(np.array([0.1, 0.0, 0.0])), np.array([0.1, 0.0, 0.0]))
     motion = ConstantVelocity(np.eye(4), 4_900_000_000, T_b, 5_000_000_000)  # 1 rad/s roll, 1 m/s
     ref = reference_time_ns(cloud)
-    exact = deskew(cloud, np.eye(4), motion, ref, step_ns=0)
-    grid = deskew(cloud, np.eye(4), motion, ref)
+    # A mounting turned and offset (folded into the knots' maps; the exact path transforms first).
+    mount = so3.transform(so3.exp_so3(np.array([0.0, 0.05, 3.0])), np.array([0.2, 0.0, 0.3]))
+    exact = deskew(cloud, mount, motion, ref, step_ns=0)
+    grid = deskew(cloud, mount, motion, ref)
     worst = float(np.linalg.norm(grid - exact, axis=1).max())
-    # Bound: the chord's sagitta at the farthest point, 104 m x (5 ms x 1 rad/s)^2 / 8 = 0.33 mm.
+    # Bound: the chord's sagitta at the farthest point, 104 m x (5 ms x 1 rad/s)^2 / 8 = 0.33 mm (0.3 m more
+    # reach from the mounting is within it).
     assert worst < 3.4e-4, worst
     assert worst > 0.0  # the knots are really used
 
