@@ -108,8 +108,8 @@ def test_subspace_refinement_keeps_the_prior_along_the_wall_and_fixes_the_rest()
     print(f"wall: along-wall error {error[0]:+.3f} m refined, {plain[0, 3] - truth[0, 3]:+.3f} m plain kiss-icp, "
           f"{predicted_along:+.3f} m predicted")  # fmt: skip
     assert abs(plain[0, 3] - guess[0, 3]) > 0.2
-    # The slide is the snap to the map's samples of the wall: a map sampled at a fifth of a voxel (the
-    # default) slides less than half as far.
+    # The slide is the snap to the map's samples of the wall: a map sampled at a fifth of a voxel
+    # (frame_voxel_share 0.2) slides less than half as far.
     _, _, finer, _ = _wall_pair(refine=False, frame_share=0.2)
     assert abs(finer[0, 3] - guess[0, 3]) < 0.5 * abs(plain[0, 3] - guess[0, 3]), (finer[0, 3], plain[0, 3])
 
