@@ -267,3 +267,39 @@ def test_the_ahrs_roll_pitch_factor_is_optional_pulls_toward_the_ahrs_and_skips_
     trusted = {"use_gnss": False, "ahrs": {"enabled": True, "correlation_time_s": 0.0}}
     _, pitch_biased = _tilted_run(wavy_pier, EstimatorConfig.model_validate(trusted), 3.0)
     assert pitch_biased - pitch_off > 1.0, (pitch_biased, pitch_off)
+
+
+def _scan_rate_ate(bag: Path, config: EstimatorConfig) -> tuple[float, float]:
+    """(first-pose ATE of the pose as it stood right after each scan, of the final smoothed trajectory)."""
+    with open_recording(bag) as rec:
+        estimator, truth = Estimator(config, extrinsics_from_recording(rec)), []
+        published: dict[int, np.ndarray] = {}
+        for item in rec.measurements({"scan", "imu", "truth"}):
+            r = item.record
+            if isinstance(r, ImuSample):
+                estimator.add_imu(r)
+            elif isinstance(r, OdometrySample):
+                truth.append(r)
+            elif isinstance(r, PointCloud):
+                estimator.add_scan(r)
+            latest = estimator.latest_pose(propagate=False)
+            if latest is not None:
+                published.setdefault(latest[0], latest[1])  # as first published, never revised
+    estimator.finish()
+    truth_t = np.array([t.stamp_ns for t in truth], dtype=np.int64)
+    truth_T = np.array([odometry_pose(t) for t in truth])
+    stamps = np.array(sorted(published), dtype=np.int64)
+    live = ate(stamps, np.array([published[t] for t in stamps]), truth_t, truth_T, "first-pose")
+    final = ate(*estimator.trajectory(), truth_t, truth_T, "first-pose")
+    return live.rmse_m, final.rmse_m
+
+
+def test_the_pose_published_at_each_scan_is_nearly_as_good_as_the_smoothed_one(wavy_pier: Path) -> None:
+    """What the node publishes and the controller steers on is the pose right after each scan, before later
+    scans and loop closures revise it. The live drivers' test caught it sinking under the deck (a front-end
+    change that the smoothed trajectory hid); this catches it offline. Here: 0.020 m published against 0.027
+    smoothed; with ``frame_voxel_share`` 0.2, the change that sank it, 0.066 against 0.036."""
+    live, final = _scan_rate_ate(wavy_pier, EstimatorConfig(use_gnss=False))
+    print(f"scan-rate pose ATE {live:.3f} m, smoothed {final:.3f} m")
+    assert live <= 0.05, (live, final)
+    assert live <= final + 0.02, (live, final)
