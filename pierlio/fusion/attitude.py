@@ -23,7 +23,7 @@ import gtsam
 import numpy as np
 
 from pierlio.fusion.errors import FusionError
-from pierlio.fusion.noise import FloatArray
+from pierlio.fusion.noise import FloatArray, skew
 
 
 def up_in_base(quat_wxyz: tuple[float, float, float, float], R_B_imu: FloatArray) -> FloatArray:
@@ -51,10 +51,6 @@ def _tangent_basis(u: FloatArray) -> FloatArray:
     return np.vstack([b1, np.cross(u, b1)])
 
 
-def _skew(v: FloatArray) -> FloatArray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 def tilt_factor(key_x: int, up_B: FloatArray, sigma_rad: float) -> gtsam.CustomFactor:
     """A roll/pitch factor on pose ``key_x``: its up direction against the measured ``up_B`` (unit, in B)."""
     u_meas = np.asarray(up_B, dtype=np.float64)
@@ -64,7 +60,7 @@ def tilt_factor(key_x: int, up_B: FloatArray, sigma_rad: float) -> gtsam.CustomF
     def error(this: gtsam.CustomFactor, values: gtsam.Values, jacobians: list[FloatArray] | None) -> FloatArray:
         u = values.atPose3(this.keys()[0]).rotation().matrix()[2, :]  # R_L_B^T e_z
         if jacobians is not None:
-            jacobians[0] = np.hstack([basis @ _skew(u), np.zeros((2, 3))])
+            jacobians[0] = np.hstack([basis @ skew(u), np.zeros((2, 3))])
         return np.asarray(basis @ u, dtype=np.float64)
 
     return gtsam.CustomFactor(gtsam.noiseModel.Isotropic.Sigma(2, sigma_rad), [key_x], error)

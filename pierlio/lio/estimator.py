@@ -413,16 +413,16 @@ class Estimator:
         since = time.perf_counter()
         try:
             smoother.update()
-            self._stage("smoother", since)
-            self._level.committed()
         except PierlioError:
-            self._stage("smoother", since)
             self._level.rollback()
             # The failed batch (and the state it added) is gone: continue from the last good state.
             self.stats.smoother_errors += 1
             latest = smoother.latest
             self._k = latest if latest is not None else self._k
             raise
+        finally:
+            self._stage("smoother", since)
+        self._level.committed()
 
     def _healthy(self, reg: RegistrationResult) -> tuple[bool, str]:
         h = self.config.health

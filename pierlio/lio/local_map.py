@@ -70,17 +70,18 @@ class LocalMap:
         not tolerate is a young map's tree (most planes missing: 0.17 m errors in the first scans), and a
         young map is one whose count still changes. The build is the front end's largest numpy cost.
         Unbalanced and uncompacted: twice as fast to build, the few hundred queries per scan barely notice."""
-        if self._index is None or self._updates_since_index >= self._refresh or self._changed():
+        if self._index is None or self._stale(self._index[1].shape[0]):
             points = self.points()
             self._index = (cKDTree(points, leafsize=32, balanced_tree=False, compact_nodes=False), points)
             self._updates_since_index = 0
         return self._index
 
-    def _changed(self) -> bool:
-        if self._index is None or self._updates_since_index == 0:
-            return self._index is None
-        indexed = self._index[1].shape[0]
-        return bool(abs(self.points().shape[0] - indexed) > self._refresh_change * indexed)
+    def _stale(self, indexed: int) -> bool:
+        """Is a tree over ``indexed`` points too old, or has the map's count moved too far from it?"""
+        if self._updates_since_index == 0:
+            return False
+        changed = abs(self.points().shape[0] - indexed) > self._refresh_change * indexed
+        return self._updates_since_index >= self._refresh or changed
 
     def __len__(self) -> int:
         return int(self.points().shape[0])

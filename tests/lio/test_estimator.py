@@ -4,6 +4,7 @@ and the abuse a real recording brings (gaps, duplicated and out-of-order stamps,
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from pierlio.benchmarks.peers import run_kiss_icp
 from pierlio.drivers.t200 import T200Model
 from pierlio.drivers.types import ImuSample, OdometrySample, PointCloud
 from pierlio.lio.config import EstimatorConfig
-from pierlio.lio.estimator import Estimator
+from pierlio.lio.estimator import Estimator, Extrinsics
 from pierlio.lio.run import RunResult, extrinsics_from_recording, run_estimator, sim_extras
 from pierlio.recordings.source import open_recording
 from pierlio.recordings.tf import odometry_pose
@@ -219,32 +220,48 @@ def test_a_live_run_keeps_a_bounded_imu_history(wavy_pier: Path) -> None:
     assert ate(stamps, poses, truth_t, truth_T, "first-pose").rmse_m <= 0.10
 
 
-def _tilted_run(bag: Path, config: EstimatorConfig, pitch_deg: float, every_nan: int = 0) -> tuple[Estimator, float]:
-    """Run with each AHRS orientation turned by ``pitch_deg`` about the IMU's y axis (every ``every_nan``-th
-    one NaN); return the estimator and the states' mean attitude error about that axis, in degrees."""
-    from scipy.spatial.transform import Rotation
-
-    turn = Rotation.from_euler("y", pitch_deg, degrees=True)
+def _replay(
+    bag: Path,
+    config: EstimatorConfig,
+    imu: Callable[[int, ImuSample], ImuSample] = lambda n, r: r,
+    after: Callable[[Estimator], None] = lambda e: None,
+) -> tuple[Estimator, Extrinsics, np.ndarray, np.ndarray]:
+    """Feed the bag to a fresh estimator item by item, each IMU sample (the n-th item) through ``imu``, and
+    ``after`` called after every item; return it finished, its extrinsics and the truth (stamps, poses)."""
     with open_recording(bag) as rec:
         ex = extrinsics_from_recording(rec)
         estimator, truth = Estimator(config, ex), []
         for n, item in enumerate(rec.measurements({"scan", "imu", "truth"})):
             r = item.record
-            if isinstance(r, ImuSample) and r.quat_wxyz is not None:
-                w, x, y, z = r.quat_wxyz
-                qx, qy, qz, qw = (Rotation.from_quat([x, y, z, w]) * turn).as_quat()
-                quat = (float("nan"),) * 4 if every_nan and n % every_nan == 0 else (qw, qx, qy, qz)
-                estimator.add_imu(dataclasses.replace(r, quat_wxyz=quat))
-            elif isinstance(r, ImuSample):
-                estimator.add_imu(r)
+            if isinstance(r, ImuSample):
+                estimator.add_imu(imu(n, r))
             elif isinstance(r, PointCloud):
                 estimator.add_scan(r)
             elif isinstance(r, OdometrySample):
                 truth.append(r)
+            after(estimator)
     estimator.finish()
-    stamps, poses = estimator.trajectory()
     truth_t = np.array([t.stamp_ns for t in truth], dtype=np.int64)
-    truth_T = np.array([odometry_pose(t) for t in truth])
+    return estimator, ex, truth_t, np.array([odometry_pose(t) for t in truth])
+
+
+def _tilted_run(bag: Path, config: EstimatorConfig, pitch_deg: float, every_nan: int = 0) -> tuple[Estimator, float]:
+    """Run with each AHRS orientation turned by ``pitch_deg`` about the IMU's y axis (every ``every_nan``-th
+    item NaN); return the estimator and the states' mean attitude error about that axis, in degrees."""
+    from scipy.spatial.transform import Rotation
+
+    turn = Rotation.from_euler("y", pitch_deg, degrees=True)
+
+    def tilt(n: int, r: ImuSample) -> ImuSample:
+        if r.quat_wxyz is None:
+            return r
+        w, x, y, z = r.quat_wxyz
+        qx, qy, qz, qw = (Rotation.from_quat([x, y, z, w]) * turn).as_quat()
+        quat = (float("nan"),) * 4 if every_nan and n % every_nan == 0 else (qw, qx, qy, qz)
+        return dataclasses.replace(r, quat_wxyz=quat)
+
+    estimator, ex, truth_t, truth_T = _replay(bag, config, imu=tilt)
+    stamps, poses = estimator.trajectory()
     axis_B = ex.T_B_imu[:3, :3] @ [0.0, 1.0, 0.0]
     i = np.clip(np.searchsorted(truth_t, stamps), 0, len(truth_t) - 1)
     relative = Rotation.from_matrix(np.transpose(truth_T[i][:, :3, :3], (0, 2, 1)) @ poses[:, :3, :3])
@@ -271,23 +288,14 @@ def test_the_ahrs_roll_pitch_factor_is_optional_pulls_toward_the_ahrs_and_skips_
 
 def _scan_rate_ate(bag: Path, config: EstimatorConfig) -> tuple[float, float]:
     """(first-pose ATE of the pose as it stood right after each scan, of the final smoothed trajectory)."""
-    with open_recording(bag) as rec:
-        estimator, truth = Estimator(config, extrinsics_from_recording(rec)), []
-        published: dict[int, np.ndarray] = {}
-        for item in rec.measurements({"scan", "imu", "truth"}):
-            r = item.record
-            if isinstance(r, ImuSample):
-                estimator.add_imu(r)
-            elif isinstance(r, OdometrySample):
-                truth.append(r)
-            elif isinstance(r, PointCloud):
-                estimator.add_scan(r)
-            latest = estimator.latest_pose(propagate=False)
-            if latest is not None:
-                published.setdefault(latest[0], latest[1])  # as first published, never revised
-    estimator.finish()
-    truth_t = np.array([t.stamp_ns for t in truth], dtype=np.int64)
-    truth_T = np.array([odometry_pose(t) for t in truth])
+    published: dict[int, np.ndarray] = {}
+
+    def publish(estimator: Estimator) -> None:
+        latest = estimator.latest_pose(propagate=False)
+        if latest is not None:
+            published.setdefault(latest[0], latest[1])  # as first published, never revised
+
+    estimator, _, truth_t, truth_T = _replay(bag, config, after=publish)
     stamps = np.array(sorted(published), dtype=np.int64)
     live = ate(stamps, np.array([published[t] for t in stamps]), truth_t, truth_T, "first-pose")
     final = ate(*estimator.trajectory(), truth_t, truth_T, "first-pose")
