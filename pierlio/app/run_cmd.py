@@ -31,6 +31,7 @@ console = Console()
 
 class AlignmentOption(str, Enum):
     first_pose = "first-pose"
+    first_pose_yaw = "first-pose-yaw"
     se3 = "se3"
     none = "none"
 

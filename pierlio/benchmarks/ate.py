@@ -2,6 +2,13 @@
 
 The truth is interpolated at the estimate's stamps (linear in position, slerp in rotation) rather than
 associated by nearest stamp, so a 10 Hz estimate against 100 Hz truth carries no up-to-5 ms timing error.
+
+Alignments: ``none``; ``first-pose`` (the estimate's first pose put on the truth's, all six degrees of
+freedom, as the issue's bounds are stated); ``first-pose-yaw`` (only its position and heading: the four
+degrees of freedom a gravity-aware estimator cannot observe, as VIO evaluations align "posyaw"); ``se3``
+(Umeyama over the whole trajectory). With ``first-pose`` a small tilt error of the first pose alone turns
+into a height error growing with the distance travelled (0.2 deg over 15 m: 0.05 m), although every later
+pose may be right; ``first-pose-yaw`` keeps that tilt error out and every later one in.
 """
 
 from __future__ import annotations
@@ -18,7 +25,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from pierlio.core.errors import PierlioError
 
-Alignment = Literal["none", "first-pose", "se3"]
+Alignment = Literal["none", "first-pose", "first-pose-yaw", "se3"]
 FloatArray = npt.NDArray[np.float64]
 
 
@@ -38,6 +45,15 @@ class AteResult:
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
+
+
+def _position_and_heading(T: FloatArray) -> FloatArray:
+    """(4, 4) the pose's position and the heading of its x axis, with no roll or pitch."""
+    heading = float(np.arctan2(T[1, 0], T[0, 0]))
+    out = np.eye(4)
+    out[:2, :2] = [[np.cos(heading), -np.sin(heading)], [np.sin(heading), np.cos(heading)]]
+    out[:3, 3] = T[:3, 3]
+    return out
 
 
 def interpolate_poses(
@@ -74,6 +90,8 @@ def ate(
     traj_est = PoseTrajectory3D(poses_se3=list(est), timestamps=seconds)
     if alignment == "first-pose":
         traj_est.align_origin(traj_ref)
+    elif alignment == "first-pose-yaw":
+        traj_est.transform(_position_and_heading(ref[0]) @ np.linalg.inv(_position_and_heading(est[0])))
     elif alignment == "se3":
         try:
             traj_est.align(traj_ref, correct_scale=False)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from pierlio.benchmarks.ate import MetricsError, ate, interpolate_poses
 
@@ -34,6 +35,22 @@ def test_drift_is_measured_and_se3_alignment_reduces_it() -> None:
     assert ate(t, est, t, T, "se3").rmse_m < first.rmse_m
     with pytest.raises(MetricsError, match="alignment"):
         ate(*_line(50), *_line(50), "se3")
+
+
+def test_first_pose_yaw_alignment_ignores_the_first_poses_tilt_but_not_a_climb() -> None:
+    t, T = _line(501)  # 5 m along x
+    est = T.copy()
+    heading, pitch = np.radians(30.0), np.radians(0.5)
+    c, s = np.cos(heading), np.sin(heading)
+    offset = np.array([[c, -s, 0.0, 3.0], [s, c, 0.0, -1.0], [0.0, 0.0, 1.0, 0.5], [0.0, 0.0, 0.0, 1.0]])
+    est = offset @ est  # another origin and heading: what no estimator can know
+    est[0, :3, :3] = est[0, :3, :3] @ Rotation.from_euler("y", pitch).as_matrix()  # the first pose tilted
+    assert ate(t, est, t, T, "first-pose-yaw").rmse_m == pytest.approx(0.0, abs=1e-9)
+    assert ate(t, est, t, T, "first-pose").end_error_m == pytest.approx(5.0 * np.sin(pitch), rel=1e-3)
+    pitched = np.eye(4)
+    pitched[:3, :3] = Rotation.from_euler("y", pitch).as_matrix()
+    climbing = offset @ pitched @ T  # every pose tilted, and the path climbing with it
+    assert ate(t, climbing, t, T, "first-pose-yaw").end_error_m == pytest.approx(5.0 * np.sin(pitch), rel=1e-3)
 
 
 def test_truth_is_interpolated_between_its_samples() -> None:
