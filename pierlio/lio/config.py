@@ -28,6 +28,8 @@ class InitParams(StrictModel):
     max_gravity_tilt_sigma_deg: float = Field(0.1, gt=0.0)
     # A consistent window that does not yet pin the tilt grows up to this long before it slides.
     max_window_s: float = Field(6.0, ge=0.5, le=60.0)
+    # Registration passes over the accepted window with the IMU's prediction (see Initializer._refine).
+    refine_passes: int = Field(1, ge=0, le=3)
 
 
 class LoopParams(StrictModel):

@@ -11,6 +11,9 @@ whose least-squares solution is gravity in L0 and every scan's velocity (the gyr
 smoother: two seconds of LiDAR attitudes cannot resolve it better than its turn-on spread). |g| must come out at the
 configured value (a check that the window was long enough and the LiDAR good enough). L is L0 turned so that
 gravity points down, keeping the first scan's heading: a 6-axis IMU suffices.
+
+Once a window passes, it is registered once more with the IMU's prediction (gravity and velocities now
+known) and fitted again (``refine_passes``): the constant-velocity pass lags the heave in waves.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ class InitScan:
     stamp_ns: int
     points_B: FloatArray  # deskewed, in B at stamp_ns
     registration: RegistrationResult
+    cloud: PointCloud  # as received (cropped): a refinement pass deskews and registers it again
 
 
 @dataclass(frozen=True)
@@ -81,7 +85,7 @@ class Initializer:
         if not self.scans:
             points = deskew(cloud, self.T_B_lidar, None, ref_ns)
             reg = self.frontend.register(points, ref_ns, np.eye(4))
-            self.scans.append(InitScan(ref_ns, points, reg))
+            self.scans.append(InitScan(ref_ns, points, reg, cloud))
             return
         last = self.scans[-1]
         v_L0 = self._velocity_guess()
@@ -91,7 +95,7 @@ class Initializer:
         motion = self._motion_model.propagate(state, ImuBias.zero(), still, ref_ns)
         points = deskew(cloud, self.T_B_lidar, ClampedMotion(motion, last.stamp_ns), ref_ns)
         reg = self.frontend.register(points, ref_ns, motion.pose_at(ref_ns))
-        self.scans.append(InitScan(ref_ns, points, reg))
+        self.scans.append(InitScan(ref_ns, points, reg, cloud))
         span_s = (ref_ns - self.scans[0].stamp_ns) / 1e9
         if len(self.scans) >= self.params.min_scans and span_s >= self.params.window_s:
             self._try_solve(imu)
@@ -134,6 +138,12 @@ class Initializer:
             # Not yet consistent (too little excitation or a bad scan): slide the window and try again.
             self.scans.pop(0)
             return
+        for _ in range(self.params.refine_passes):
+            scans, g, v = self._refine(imu, g_L0, v_L0)
+            if not self._consistent(g):
+                break  # the pass made it worse (a registration went wrong): keep the one before
+            self.scans, g_L0, v_L0 = scans, g, v
+            poses = [s.registration.T_L_B for s in scans]
         R_L_L0 = _align_down(g_L0)
         T_L_L0 = so3.transform(R_L_L0, np.zeros(3))
         origin = -(R_L_L0 @ poses[0][:3, 3])
@@ -144,6 +154,45 @@ class Initializer:
             T_L.append(T_new)
         v_L = [R_L_L0 @ v for v in v_L0]
         self.result = InitResult(list(self.scans), T_L, v_L, bias, g_L0, R_L_L0)
+
+    def _refine(
+        self, imu: ImuBuffer, g_L0: FloatArray, v_L0: list[FloatArray]
+    ) -> tuple[list[InitScan], FloatArray, list[FloatArray]]:
+        """The window registered again, each scan deskewed and predicted by the IMU with the gravity and
+        velocities just found, and those fitted again on the new poses.
+
+        The first pass predicts translation at constant velocity (gravity is unknown, so the accelerometer is
+        of no use yet). In waves, where the map constrains height weakly (the deck far above, open water below),
+        its heave lagged the truth by up to 0.1 m. The smoother, trusting those heights, then began with a
+        vertical velocity 0.04-0.07 m/s off, which took 15 s to decay: the pose published under the pier sank
+        0.12 m. With the IMU's prediction, as tracking has it, the window's heights came within 0.02 m.
+        """
+        strapdown = Strapdown(self.T_B_imu, gravity_L=g_L0)
+        self.frontend.local_map.clear()
+        first = self.scans[0]
+        reg = self.frontend.register(first.points_B, first.stamp_ns, first.registration.T_L_B)
+        refined = [InitScan(first.stamp_ns, first.points_B, reg, first.cloud)]
+        for scan, v_prev in zip(self.scans[1:], v_L0[:-1], strict=True):
+            prev = refined[-1]
+            T = prev.registration.T_L_B
+            state = NavState(prev.stamp_ns, T[:3, :3], T[:3, 3], v_prev)
+            arrays = imu.between(min(prev.stamp_ns, int(scan.cloud.time_ns.min())), scan.stamp_ns)
+            motion = strapdown.propagate(state, ImuBias.zero(), arrays, scan.stamp_ns)
+            points = deskew(scan.cloud, self.T_B_lidar, ClampedMotion(motion, prev.stamp_ns), scan.stamp_ns)
+            reg = self.frontend.register(points, scan.stamp_ns, motion.pose_at(scan.stamp_ns))
+            refined.append(InitScan(scan.stamp_ns, points, reg, scan.cloud))
+        poses, stamps = [s.registration.T_L_B for s in refined], [s.stamp_ns for s in refined]
+        g, v = self._gravity_and_velocities(poses, stamps, imu, np.zeros(3))
+        return refined, g, v
+
+    def _consistent(self, g_L0: FloatArray) -> bool:
+        """Does the last fit pass every test the first one had to?"""
+        p = self.params
+        return bool(
+            self.fit_rms_m <= p.max_fit_rms_m
+            and self.gravity_tilt_sigma_deg <= p.max_gravity_tilt_sigma_deg
+            and abs(float(np.linalg.norm(g_L0)) - self.imu_noise.gravity_m_s2) <= p.gravity_tolerance_m_s2
+        )
 
     def _gravity_and_velocities(
         self, poses: list[FloatArray], stamps: list[int], imu: ImuBuffer, gyro_bias: FloatArray
