@@ -1,8 +1,8 @@
 """Scan-to-map registration: kiss-icp's pieces driven by the IMU-predicted pose, with degeneracy-aware output.
 
 Per scan (points already deskewed into B at the scan's reference instant):
-1. two voxel levels as kiss-icp does: the scan at a fifth of a voxel (what the map gets, ``frame_voxel_share``;
-   kiss-icp takes half) and, from it, at 1.5 voxels (what ICP registers);
+1. two voxel levels as kiss-icp does: the scan at half a voxel (what the map gets, ``frame_voxel_share``)
+   and, from it, at 1.5 voxels (what ICP registers);
 2. kiss-icp's point-to-point ICP against the local voxel map, starting from the predicted pose, with its
    adaptive threshold (3 sigma correspondence gate, sigma the robust kernel);
 3. the adaptive threshold fed with the deviation between prediction and result, as kiss-icp does;
@@ -49,9 +49,10 @@ class FrontendParams(StrictModel):
     # samples a quay wall 0.5 m apart, and point-to-point ICP along the wall snaps to those samples: on calm
     # open-sea bags beside a quay the registration chain fell 0.8 m behind in the first 3 s (kiss-icp, at
     # its 0.3 m frame, 0.18 m). Over 18 such seeds (30-74 s) the ATE averaged 0.175 m at 0.2 (median 0.07;
-    # kiss-icp 0.31) against 0.63 at 0.5. (At 0.2 the published pose under the pier once sank 0.12 m: the
-    # initialization's heave, fixed by its IMU-predicted second pass; see Initializer._refine.)
-    frame_voxel_share: float = Field(0.2, gt=0.0, le=1.0)
+    # one seed 1.28) against 0.63 at 0.5 (kiss-icp 0.31). But at 0.2 the pose published under the pier, scored
+    # from its first pose's position and heading, came out 0.042-0.049 m against 0.028-0.029 smoothed (the
+    # initialization's last state 3 cm high, revised later), at 0.5 0.017 against 0.024: hence 0.5 still.
+    frame_voxel_share: float = Field(0.5, gt=0.0, le=1.0)
     max_points_per_voxel: int = Field(20, ge=1, le=100)
     map_max_distance_m: float | None = Field(None, gt=0.0)  # None: max_range_m
     max_iterations: int = Field(500, ge=1)
