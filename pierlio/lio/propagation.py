@@ -95,23 +95,39 @@ class ImuTrajectory:
         return np.asarray(c[2] + t * (2 * c[3] + t * 3 * c[4]), dtype=np.float64)
 
     def state_at(self, t_ns: int) -> NavState:
+        i = self._knot(t_ns)
+        if i is not None:
+            return NavState(int(t_ns), so3.project_to_so3(self.R_L_B[i]), self.p_L[i].copy(), self.v_L[i].copy())
         R, p = self.poses(np.array([t_ns], dtype=np.int64))
         v = self.velocities(np.array([t_ns], dtype=np.int64))
         return NavState(int(t_ns), so3.project_to_so3(R[0]), p[0], v[0])
 
     def pose_at(self, t_ns: int) -> FloatArray:
         """(4, 4) T_L_B at one instant."""
+        R, p = self._pose(t_ns)
+        return so3.transform(R, p)
+
+    def _pose(self, t_ns: int) -> tuple[FloatArray, FloatArray]:
+        i = self._knot(t_ns)
+        if i is not None:
+            return self.R_L_B[i], self.p_L[i]
         R, p = self.poses(np.array([t_ns], dtype=np.int64))
-        return so3.transform(R[0], p[0])
+        return R[0], p[0]
+
+    def _knot(self, t_ns: int) -> int | None:
+        """The index of the knot at exactly ``t_ns``, if one is: the estimator asks for the span's ends (the
+        state, the scan's reference time) several times per scan, and there the pose is stored as is."""
+        i = int(np.searchsorted(self.knots_ns, t_ns))
+        return i if i < self.knots_ns.shape[0] and int(self.knots_ns[i]) == t_ns else None
 
     def move_points(self, time_ns: IntArray, points_B: FloatArray, ref_ns: int) -> FloatArray:
         """(n, 3) points seen in B at their own instants, expressed in B at ``ref_ns``:
         T_L_B(ref)^-1 T_L_B(t_i) x_i, without building a matrix per point."""
-        R_ref, p_ref = self.poses(np.array([ref_ns], dtype=np.int64))
-        Rt = R_ref[0].T
+        R_ref, p_ref = self._pose(ref_ns)
+        Rt = R_ref.T
         k, rotvec, dp = self._local(time_ns)
         A = Rt @ self.R_L_B  # (m, 3, 3): one matrix per knot, a sweep touches ~20 of them
-        offset: FloatArray = (np.take(self.p_L, k, axis=0) + dp - p_ref[0]) @ Rt.T
+        offset: FloatArray = (np.take(self.p_L, k, axis=0) + dp - p_ref) @ Rt.T
         return so3.matvec(np.take(A, k, axis=0), so3.rotate(rotvec, points_B)) + offset
 
     def _interval(self, query_ns: IntArray) -> tuple[IntArray, FloatArray]:

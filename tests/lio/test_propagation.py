@@ -83,6 +83,11 @@ def test_queries_agree_with_the_knots_and_with_each_other() -> None:
     np.testing.assert_allclose(traj.move_points(times, pts, t1), expected, atol=1e-9)
     state = traj.state_at(t1)
     np.testing.assert_allclose(state.T_L_B, T_ref, atol=1e-9)
+    # At a knot the stored pose is returned as is; between knots (1 ns off) the polynomial agrees with it.
+    for knot in (t0, int(inside[7]), t1):
+        off = knot + 1 if knot < t1 else knot - 1
+        np.testing.assert_allclose(traj.pose_at(knot), traj.pose_at(off), atol=1e-8)
+        np.testing.assert_allclose(traj.state_at(knot).v_L, traj.velocities(np.array([off]))[0], atol=1e-6)
 
 
 def test_a_still_level_boat_stays_put_whatever_the_mount() -> None:
