@@ -288,10 +288,7 @@ def test_the_ahrs_roll_pitch_factor_is_optional_pulls_toward_the_ahrs_and_skips_
 
 
 def _scan_rate_ate(bag: Path, config: EstimatorConfig) -> tuple[float, float]:
-    """(ATE of the pose as it stood right after each scan, of the final smoothed trajectory), both aligned
-    by their first pose's position and heading: the first published pose is the initialization's, whose
-    tilt (0.2 deg here) the smoother later revises; a full first-pose alignment would turn it alone into a
-    height error growing with the distance run."""
+    """(first-pose ATE of the pose as it stood right after each scan, of the final smoothed trajectory)."""
     published: dict[int, np.ndarray] = {}
 
     def publish(estimator: Estimator) -> None:
@@ -301,8 +298,8 @@ def _scan_rate_ate(bag: Path, config: EstimatorConfig) -> tuple[float, float]:
 
     estimator, _, truth_t, truth_T = _replay(bag, config, after=publish)
     stamps = np.array(sorted(published), dtype=np.int64)
-    live = ate(stamps, np.array([published[t] for t in stamps]), truth_t, truth_T, "first-pose-yaw")
-    final = ate(*estimator.trajectory(), truth_t, truth_T, "first-pose-yaw")
+    live = ate(stamps, np.array([published[t] for t in stamps]), truth_t, truth_T, "first-pose")
+    final = ate(*estimator.trajectory(), truth_t, truth_T, "first-pose")
     return live.rmse_m, final.rmse_m
 
 
@@ -310,9 +307,9 @@ def test_the_pose_published_at_each_scan_is_nearly_as_good_as_the_smoothed_one(w
     """What the node publishes and the controller steers on is the pose right after each scan, before later
     scans and loop closures revise it. The live drivers' test caught it sinking under the deck (a front-end
     change that the smoothed trajectory hid: the initialization's heave lagged, see Initializer._refine); this
-    catches it offline. Here: 0.017-0.023 m published against 0.021-0.024 smoothed; with
-    ``frame_voxel_share`` 0.2, 0.042-0.049 against 0.028-0.029 (before the initialization's IMU-predicted
-    pass, 0.066 and 0.036 with a full first-pose alignment)."""
+    catches it offline. Here: 0.016-0.020 m published against 0.020-0.022 smoothed; with
+    ``frame_voxel_share`` 0.2, 0.067 against 0.030 (0.042-0.049 against 0.028-0.029 aligned on the first
+    pose's position and heading only: most of it is that first pose's own tilt and height)."""
     live, final = _scan_rate_ate(wavy_pier, EstimatorConfig(use_gnss=False))
     print(f"scan-rate pose ATE {live:.3f} m, smoothed {final:.3f} m")
     assert live <= 0.05, (live, final)
