@@ -125,11 +125,7 @@ class Initializer:
         bias = np.zeros(3)
         g_L0, v_L0 = self._gravity_and_velocities(poses, stamps, imu, bias)
         g_norm = float(np.linalg.norm(g_L0))
-        bad_fit = not self.fit_rms_m <= self.params.max_fit_rms_m
-        # Along a direction the LiDAR cannot see (a long quay wall), the fit's gravity tilts freely: |g| still
-        # comes out right, the roll or pitch does not, and the tilt's leak of gravity runs the velocity away.
-        unobserved = not self.gravity_tilt_sigma_deg <= self.params.max_gravity_tilt_sigma_deg
-        wrong_g = abs(g_norm - self.imu_noise.gravity_m_s2) > self.params.gravity_tolerance_m_s2
+        bad_fit, unobserved, wrong_g = self._failed_checks(g_L0)
         span_s = (stamps[-1] - stamps[0]) / 1e9
         if unobserved and not (bad_fit or wrong_g) and span_s < self.params.max_window_s:
             return  # consistent but not yet pinned: a longer baseline pins the tilt (sigma ~ span^-2.5)
@@ -140,7 +136,7 @@ class Initializer:
             return
         for _ in range(self.params.refine_passes):
             scans, g, v = self._refine(imu, g_L0, v_L0)
-            if not self._consistent(g):
+            if any(self._failed_checks(g)):
                 break  # the pass made it worse (a registration went wrong): keep the one before
             self.scans, g_L0, v_L0 = scans, g, v
             poses = [s.registration.T_L_B for s in scans]
@@ -165,11 +161,13 @@ class Initializer:
         of no use yet). In waves, where the map constrains height weakly (the deck far above, open water below),
         its heave lagged the truth by up to 0.1 m. The smoother, trusting those heights, then began with a
         vertical velocity 0.04-0.07 m/s off, which took 15 s to decay: the pose published under the pier sank
-        0.12 m. With the IMU's prediction, as tracking has it, the window's heights came within 0.02 m.
+        0.12 m. With the IMU's prediction, as tracking has it, the worst height in the window came within 0.03-0.08 m
+        (tests/lio/test_initialization.py; 0.11-0.36 m before).
         """
         strapdown = Strapdown(self.T_B_imu, gravity_L=g_L0)
         self.frontend.local_map.clear()
         first = self.scans[0]
+        # The first scan seeds the map again as it was (no motion known before it to deskew it with).
         reg = self.frontend.register(first.points_B, first.stamp_ns, first.registration.T_L_B)
         refined = [InitScan(first.stamp_ns, first.points_B, reg, first.cloud)]
         for scan, v_prev in zip(self.scans[1:], v_L0[:-1], strict=True):
@@ -185,14 +183,15 @@ class Initializer:
         g, v = self._gravity_and_velocities(poses, stamps, imu, np.zeros(3))
         return refined, g, v
 
-    def _consistent(self, g_L0: FloatArray) -> bool:
-        """Does the last fit pass every test the first one had to?"""
+    def _failed_checks(self, g_L0: FloatArray) -> tuple[bool, bool, bool]:
+        """Of the last fit: (the motion fit is poor, gravity's tilt is not pinned, |g| is wrong)."""
         p = self.params
-        return bool(
-            self.fit_rms_m <= p.max_fit_rms_m
-            and self.gravity_tilt_sigma_deg <= p.max_gravity_tilt_sigma_deg
-            and abs(float(np.linalg.norm(g_L0)) - self.imu_noise.gravity_m_s2) <= p.gravity_tolerance_m_s2
-        )
+        bad_fit = not self.fit_rms_m <= p.max_fit_rms_m
+        # Along a direction the LiDAR cannot see (a long quay wall), the fit's gravity tilts freely: |g| still
+        # comes out right, the roll or pitch does not, and the tilt's leak of gravity runs the velocity away.
+        unobserved = not self.gravity_tilt_sigma_deg <= p.max_gravity_tilt_sigma_deg
+        wrong_g = abs(float(np.linalg.norm(g_L0)) - self.imu_noise.gravity_m_s2) > p.gravity_tolerance_m_s2
+        return bad_fit, unobserved, wrong_g
 
     def _gravity_and_velocities(
         self, poses: list[FloatArray], stamps: list[int], imu: ImuBuffer, gyro_bias: FloatArray
