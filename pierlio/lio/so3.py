@@ -7,6 +7,8 @@ many vectors by their own rotation vector is done without building (n, 3, 3) mat
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -53,9 +55,30 @@ def rotate(rotvec: FloatArray, vectors: FloatArray) -> FloatArray:
     return np.asarray(vectors + a[..., None] * wxv + b[..., None] * cross(rotvec, wxv), dtype=np.float64)
 
 
+def _scalar_coefficients(theta2: float) -> tuple[float, float, float]:
+    """sin(t)/t, (1 - cos t)/t^2, (t - sin t)/t^3 of one angle from t^2, in floats: a single pose's
+    exponential is asked for several times per scan, and numpy's per-call cost is most of it."""
+    if theta2 < _SERIES_MAX_ANGLE_RAD**2:
+        a = 1.0 - theta2 / 6.0 * (1.0 - theta2 / 20.0)
+        b = 0.5 - theta2 / 24.0 * (1.0 - theta2 / 30.0)
+        return a, b, 1.0 / 6.0 - theta2 / 120.0 * (1.0 - theta2 / 42.0)
+    theta = math.sqrt(theta2)
+    s = math.sin(theta)
+    return s / theta, (1.0 - math.cos(theta)) / theta2, (theta - s) / (theta2 * theta)
+
+
+def _skew_one(x: float, y: float, z: float) -> FloatArray:
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
 def exp_so3(rotvec: FloatArray) -> FloatArray:
     """(..., 3, 3) rotation matrices of rotation vectors (..., 3)."""
     rotvec = np.asarray(rotvec, dtype=np.float64)
+    if rotvec.shape == (3,):
+        x, y, z = (float(c) for c in rotvec)
+        a1, b1, _ = _scalar_coefficients(x * x + y * y + z * z)
+        K1 = _skew_one(x, y, z)
+        return np.asarray(np.eye(3) + a1 * K1 + b1 * (K1 @ K1), dtype=np.float64)
     a, b = _sin_coefficients(_norm2(rotvec))
     K = skew(rotvec)
     eye = np.broadcast_to(np.eye(3), K.shape)
@@ -64,11 +87,11 @@ def exp_so3(rotvec: FloatArray) -> FloatArray:
 
 def log_so3(R: FloatArray) -> FloatArray:
     """(3,) the rotation vector of one rotation matrix (robust near 0 and pi)."""
-    cos_theta = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    theta = float(np.arccos(cos_theta))
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    cos_theta = min(max((float(R[0, 0]) + float(R[1, 1]) + float(R[2, 2]) - 1.0) / 2.0, -1.0), 1.0)
+    theta = math.acos(cos_theta)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]], dtype=np.float64)
     if theta < _SMALL_ANGLE_RAD:
-        return np.asarray(0.5 * w, dtype=np.float64)
+        return 0.5 * w
     if np.pi - theta < 1e-4:
         # Near pi the antisymmetric part vanishes: take the axis from the symmetric part instead.
         B = (R + np.eye(3)) / 2.0
@@ -77,7 +100,7 @@ def log_so3(R: FloatArray) -> FloatArray:
         if np.dot(axis, w) < 0.0:
             axis = -axis
         return np.asarray(theta * axis, dtype=np.float64)
-    return np.asarray(theta / (2.0 * np.sin(theta)) * w, dtype=np.float64)
+    return (theta / (2.0 * math.sin(theta))) * w
 
 
 def matvec(M: FloatArray, v: FloatArray) -> FloatArray:
@@ -105,24 +128,30 @@ def exp_se3_apply(xi: FloatArray, points: FloatArray) -> FloatArray:
 
 def exp_se3(xi: FloatArray) -> FloatArray:
     """(4, 4) the rigid transform Exp(xi) of one twist (6,) = [omega, rho]."""
-    omega, rho = np.asarray(xi[:3], dtype=np.float64), np.asarray(xi[3:], dtype=np.float64)
-    theta = np.array([np.linalg.norm(omega)])
-    _, b, c = _coefficients(theta)
-    K = skew(omega)
+    x, y, z = (float(c) for c in xi[:3])
+    a, b, c = _scalar_coefficients(x * x + y * y + z * z)
+    K = _skew_one(x, y, z)
+    K2 = K @ K
     T = np.eye(4)
-    T[:3, :3] = exp_so3(omega)
-    T[:3, 3] = (np.eye(3) + b[0] * K + c[0] * (K @ K)) @ rho
+    T[:3, :3] += a * K + b * K2
+    T[:3, 3] = (np.eye(3) + b * K + c * K2) @ np.asarray(xi[3:], dtype=np.float64)
     return T
 
 
 def log_se3(T: FloatArray) -> FloatArray:
     """(6,) the twist [omega, rho] with Exp(xi) = T."""
     omega = log_so3(T[:3, :3])
-    theta = np.array([np.linalg.norm(omega)])
-    _, b, c = _coefficients(theta)
-    K = skew(omega)
-    V = np.eye(3) + b[0] * K + c[0] * (K @ K)
-    return np.concatenate([omega, np.linalg.solve(V, T[:3, 3])])
+    x, y, z = (float(c) for c in omega)
+    theta2 = x * x + y * y + z * z
+    # V^-1 = I - K/2 + e K^2 in closed form, e = (1 - t sin t / (2 (1 - cos t))) / t^2 (its series near 0).
+    if theta2 < _SERIES_MAX_ANGLE_RAD**2:
+        e = 1.0 / 12.0 + theta2 / 720.0 + theta2 * theta2 / 30240.0
+    else:
+        theta = math.sqrt(theta2)
+        e = (1.0 - theta * math.sin(theta) / (2.0 * (1.0 - math.cos(theta)))) / theta2
+    K = _skew_one(x, y, z)
+    V_inv = np.eye(3) - 0.5 * K + e * (K @ K)
+    return np.concatenate([omega, V_inv @ T[:3, 3]])
 
 
 def inverse(T: FloatArray) -> FloatArray:
