@@ -43,6 +43,15 @@ class PlaneMatches:
     residual_m: FloatArray  # (m,) signed point-to-plane distance
     weight: FloatArray  # (m,) robust weight in [0, 1]
     queried: int  # how many points looked for a plane
+    # Median distance of the matched points from B's origin: the length that turns radians into metres
+    # (the median, not the RMS: a few far returns should not decide what a typical lever is). Found once
+    # from points_B (0: not yet) and carried by ``at``, which keeps the points.
+    lever_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.lever_m <= 0.0:
+            lever = float(np.median(np.linalg.norm(self.points_B, axis=1))) if self.points_B.shape[0] else 1.0
+            object.__setattr__(self, "lever_m", max(lever, 1.0))
 
     def __len__(self) -> int:
         return int(self.residual_m.shape[0])
@@ -68,16 +77,8 @@ class PlaneMatches:
         residual = np.einsum("ij,ij->i", q_L - self.centroid_L, self.normal_L)
         return PlaneMatches(
             self.points_B, self.centroid_L, self.normal_L, T_L_B[:3, :3].copy(), residual,
-            robust_weight(residual, point_sigma_m), self.queried,
+            robust_weight(residual, point_sigma_m), self.queried, self.lever_m,
         )  # fmt: skip
-
-    @property
-    def lever_m(self) -> float:
-        """Median distance of the matched points from B's origin: the length that turns radians into metres
-        (the median, not the RMS: a few far returns should not decide what a typical lever is)."""
-        if len(self) == 0:
-            return 1.0
-        return max(float(np.median(np.linalg.norm(self.points_B, axis=1))), 1.0)
 
 
 def match_planes(
