@@ -324,6 +324,11 @@ class Smoother:
             bias=ImuBias.from_gtsam(self._value_bias(B(k))),
         )
 
+    def pose(self, k: int) -> FloatArray:
+        """(4, 4) the optimized T_L_B of keyframe ``k`` alone (``state`` reads the velocity and bias too)."""
+        self._require_committed(k)
+        return matrix(self._value_pose(X(k)))
+
     def pose_covariance(self, k: int) -> FloatArray:
         """6x6 marginal covariance of X(k), GTSAM tangent order (rotation then translation, body frame)."""
         self._require_committed(k)

@@ -501,7 +501,7 @@ class Estimator:
 
     def _close_loop(self, smoother: Smoother, k: int, points_B: FloatArray, T: FloatArray) -> str:
         since = time.perf_counter()
-        found = self._loops.search(k, points_B, T, lambda: dict(zip(*self._keyed_poses(), strict=True)))
+        found = self._loops.search(k, points_B, T, lambda keys: {i: smoother.pose(i) for i in keys if smoother.has(i)})
         self._stage("loop search", since)
         if found is None:
             return ""
@@ -542,7 +542,7 @@ class Estimator:
         if self._smoother is None:
             return [], []
         keys = self._smoother.keyframes()
-        return keys, [self._smoother.state(key).T_L_B for key in keys]
+        return keys, [self._smoother.pose(key) for key in keys]
 
     def _record(self, t_ns: int, k: int, reg: RegistrationResult, used: bool, reason: str, ms: float) -> ScanRecord:
         d = reg.degeneracy

@@ -46,17 +46,25 @@ class LoopCloser:
         self.stored.append(StoredKeyframe(k, t_ns, np.asarray(cloud, dtype=np.float64)))
 
     def search(
-        self, k: int, points_B: FloatArray, T_L_B: FloatArray, poses_of: Callable[[], dict[int, FloatArray]]
+        self,
+        k: int,
+        points_B: FloatArray,
+        T_L_B: FloatArray,
+        poses_of: Callable[[list[int]], dict[int, FloatArray]],
     ) -> tuple[int, FloatArray, FloatArray] | None:
-        """(i, T_i_k, cov6) of a verified loop from keyframe k, or None; ``poses_of`` gives the current
-        estimate of every keyframe (asked only when a search is due: it costs a smoother query per keyframe)."""
+        """(i, T_i_k, cov6) of a verified loop from keyframe k, or None; ``poses_of(keys)`` gives the current
+        estimate of those keyframes that the smoother holds (asked only for the stored keyframes old enough to
+        be candidates, and only when a search is due: it costs a smoother query per keyframe)."""
         p = self.params
         self._since_search += 1
         if not p.enabled or self._since_search < p.every_n_keyframes or not self.stored:
             return None
-        poses = poses_of()
         now_ns = self.stored[-1].t_ns
-        old = [s for s in self.stored if s.k in poses and (now_ns - s.t_ns) / 1e9 >= p.min_time_gap_s]
+        aged = [s for s in self.stored if (now_ns - s.t_ns) / 1e9 >= p.min_time_gap_s]
+        if not aged:
+            return None
+        poses = poses_of([s.k for s in aged])
+        old = [s for s in aged if s.k in poses]
         if not old:
             return None
         distances = [float(np.linalg.norm(poses[s.k][:3, 3] - T_L_B[:3, 3])) for s in old]
@@ -67,7 +75,7 @@ class LoopCloser:
         candidate = old[best]
         index = next(n for n, s in enumerate(self.stored) if s.k == candidate.k)
         lo, hi = max(0, index - p.submap_keyframes), min(len(self.stored), index + p.submap_keyframes + 1)
-        neighbours = [s for s in self.stored[lo:hi] if s.k in poses and (now_ns - s.t_ns) / 1e9 >= p.min_time_gap_s]
+        neighbours = [s for s in self.stored[lo:hi] if s.k in poses]
         submap = np.vstack([_apply(poses[s.k], s.points_B) for s in neighbours])
         source = np.asarray(voxel_down_sample(np.asarray(points_B, dtype=np.float64), self.kf.map_voxel_m * 2))
         voxel_map = VoxelHashMap(self.kf.map_voxel_m * 2, 1e9, 20)
