@@ -207,18 +207,22 @@ def subspace_step(matches: PlaneMatches, report: DegeneracyReport) -> FloatArray
     report found localizable (along a degenerate direction the pose keeps its prior value)."""
     if len(matches) == 0 or report.degenerate_count == 6:
         return np.zeros(6)
-    D = report.degenerate_directions
-    evals, V = np.linalg.eigh(np.eye(6) - D @ D.T)
-    B = V[:, evals > 0.5]  # orthonormal basis of the localizable subspace
     S = report.scaling()
-    J_u = matches.jacobian() * S[None, :]
-    J_z = J_u @ B
+    J_z = matches.jacobian() * S[None, :]
+    B = None
+    if report.degenerate:
+        D = report.degenerate_directions
+        evals, V = np.linalg.eigh(np.eye(6) - D @ D.T)
+        B = V[:, evals > 0.5]  # orthonormal basis of the localizable subspace
+        J_z = J_z @ B
     w = matches.weight
     H_z = (J_z * w[:, None]).T @ J_z
     g_z = J_z.T @ (w * matches.residual_m)
-    if np.linalg.cond(H_z) > 1e12:
+    h = np.linalg.eigvalsh(H_z)  # symmetric: its condition number from the eigenvalues, not an SVD
+    if not h[0] > h[-1] * 1e-12:
         return np.zeros(6)
-    return np.asarray(S * (B @ np.linalg.solve(H_z, -g_z)), dtype=np.float64)
+    step_z = np.linalg.solve(H_z, -g_z)
+    return np.asarray(S * (step_z if B is None else B @ step_z), dtype=np.float64)
 
 
 def keep_prior_along(report: DegeneracyReport, T_L_B: FloatArray, T_L_B_prior: FloatArray) -> FloatArray:
