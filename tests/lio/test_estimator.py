@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pierlio.benchmarks.ate import AteResult, ate
+from pierlio.benchmarks.ate import AteResult, ate, interpolate_poses
 from pierlio.benchmarks.gnss_eval import count_rejections
 from pierlio.benchmarks.peers import run_kiss_icp
 from pierlio.drivers.t200 import T200Model
@@ -288,7 +288,8 @@ def test_the_ahrs_roll_pitch_factor_is_optional_pulls_toward_the_ahrs_and_skips_
 
 
 def _scan_rate_ate(bag: Path, config: EstimatorConfig) -> tuple[float, float]:
-    """(first-pose ATE of the pose as it stood right after each scan, of the final smoothed trajectory)."""
+    """(ATE of the pose as it stood right after each scan, of the final smoothed trajectory), both scored in
+    one frame: the truth placed on the smoothed trajectory's first pose (its first-pose alignment)."""
     published: dict[int, np.ndarray] = {}
 
     def publish(estimator: Estimator) -> None:
@@ -297,9 +298,13 @@ def _scan_rate_ate(bag: Path, config: EstimatorConfig) -> tuple[float, float]:
             published.setdefault(latest[0], latest[1])  # as first published, never revised
 
     estimator, _, truth_t, truth_T = _replay(bag, config, after=publish)
+    smoothed_t, smoothed_T = estimator.trajectory()
+    order = np.argsort(truth_t, kind="stable")
+    T_truth_L = interpolate_poses(smoothed_t[:1], truth_t[order], truth_T[order])[0] @ np.linalg.inv(smoothed_T[0])
     stamps = np.array(sorted(published), dtype=np.int64)
-    live = ate(stamps, np.array([published[t] for t in stamps]), truth_t, truth_T, "first-pose")
-    final = ate(*estimator.trajectory(), truth_t, truth_T, "first-pose")
+    published_T = np.einsum("ij,njk->nik", T_truth_L, np.array([published[t] for t in stamps]))
+    live = ate(stamps, published_T, truth_t, truth_T, "none")
+    final = ate(smoothed_t, smoothed_T, truth_t, truth_T, "first-pose")
     return live.rmse_m, final.rmse_m
 
 
@@ -307,9 +312,14 @@ def test_the_pose_published_at_each_scan_is_nearly_as_good_as_the_smoothed_one(w
     """What the node publishes and the controller steers on is the pose right after each scan, before later
     scans and loop closures revise it. The live drivers' test caught it sinking under the deck (a front-end
     change that the smoothed trajectory hid: the initialization's heave lagged, see Initializer._refine); this
-    catches it offline. Here: 0.016-0.020 m published against 0.020-0.022 smoothed; with
-    ``frame_voxel_share`` 0.2, 0.067 against 0.030 (0.042-0.049 against 0.028-0.029 aligned on the first
-    pose's position and heading only: most of it is that first pose's own tilt and height)."""
+    catches it offline.
+
+    Both are scored in the frame the smoothed trajectory is scored in. Aligning the published trajectory on
+    its own first pose instead (the initialization's last state, whose height and tilt the smoother revises
+    by 2-3 cm and 0.1-0.2 deg afterwards) turns that one pose's error into an offset of every later pose:
+    0.067-0.075 m against 0.030 smoothed with ``frame_voxel_share`` 0.2, although each published pose came
+    within 1 cm of its final value in height. Here: 0.033 m published against 0.031 smoothed (at
+    ``frame_voxel_share`` 0.5: 0.023 against 0.020)."""
     live, final = _scan_rate_ate(wavy_pier, EstimatorConfig(use_gnss=False))
     print(f"scan-rate pose ATE {live:.3f} m, smoothed {final:.3f} m")
     assert live <= 0.05, (live, final)
