@@ -46,6 +46,21 @@ in waves or under the pier: 0.034-0.051 m against 0.036-0.051 m with the predict
 the knots).
 Keeping ICP's answer in heave and rotation too (under the deck the weakest direction mixes heave and sway)
 took the IMU-predicted registration chain in waves 0.31 m off instead of under 0.1.
+
+That 0.3 m floor threw ICP's along-wall answer away: a boat that starts moving along the wall cannot learn
+its speed there from anything else (the IMU sees no acceleration in calm water), and the velocity error the
+initialization leaves (the boat registered at 60 % of its speed in the first seconds) stayed. ICP's answer
+along the wall gets its own sigma, ``max_sigma_horizontal_m`` (0.03 m, a good point match's): on a map fed
+at ``frame_voxel_share`` 0.2 the fenders and bollards pin it to centimetres per scan. On 18 calm runs beside
+the quay (seeds 3-7, 9 and 12-21) the mean ATE went from 0.22 m to 0.085 (worst 0.76 -> 0.135; kiss-icp
+0.31, worst 0.45); sigma 0.015 gave 0.26, 0.02 0.14, 0.05 and 0.08 0.125; on six held-out runs (other
+seeds, starts and headings, away from the wall and toward it) 5 of 6 came out below kiss-icp (0.05-0.17 m
+against 0.27-1.69), the sixth 0.21 against 0.06 (heading straight at the wall). On a map fed at 0.5 the same
+sigma was worse (0.77 m mean over eight of the calm runs): there ICP's answer along the wall is itself off.
+It is only for the registration's answer, and only along a wall (one horizontal direction free, the other
+pinned): under ``degenerate_pose: prediction`` the pose along the wall is the IMU's, which must not come back
+as a measurement, and with both horizontal directions free (a floor, a deck, the first scan) ICP's answer is
+its guess.
 """
 
 from __future__ import annotations
@@ -72,7 +87,9 @@ class DegeneracyParams(StrictModel):
     min_localizability_share: float = Field(0.01, ge=0.0, lt=1.0)  # ...and this share of all the matches
     # A horizontal translation needs fewer: see the module's docstring.
     min_localizability_horizontal: float = Field(1.0, ge=0.0)
-    max_sigma_m: float = Field(0.3, gt=0.0)  # the sigma of a degenerate direction (in u: metres)
+    max_sigma_m: float = Field(0.3, gt=0.0)  # the sigma of a degenerate direction (in u: metres)...
+    # ...except a horizontal translation where the pose is ICP's answer (see the module's docstring)
+    max_sigma_horizontal_m: float = Field(0.03, gt=0.0)
     keep_prior_along_degenerate: bool = True  # act on the report (see the module's docstring)
     # Along a degenerate horizontal translation the pose is point-to-point ICP's answer, or the IMU's
     # prediction; along every other degenerate direction it is the prediction (see the module's docstring).
@@ -189,14 +206,22 @@ def _horizontal_translations(directions: FloatArray) -> npt.NDArray[np.bool_]:
 
 
 def covariance(report: DegeneracyReport, params: DegeneracyParams) -> FloatArray:
-    """(6, 6) the factor covariance in xi: degenerate directions at the floor information, every other
-    eigenvalue (in u) raised to at least it."""
+    """(6, 6) the factor covariance in xi: degenerate directions at the floor information (the one free
+    horizontal translation along a wall, where the pose is ICP's answer, at ``max_sigma_horizontal_m``), every
+    other eigenvalue (in u) raised to at least the floor."""
     floor = 1.0 / params.max_sigma_m**2
     S = report.scaling()
     H_u = report.information * S[:, None] * S[None, :]
     D = report.degenerate_directions  # block-pure, so the same unit vectors in u
     P = np.eye(6) - D @ D.T
-    H_u = P @ H_u @ P + floor * (D @ D.T)
+    floors = np.full(D.shape[1], floor)
+    horizontal = np.zeros(6, dtype=bool)
+    horizontal[3:] = _horizontal_translations(report.directions)
+    # ICP's answer is a measurement along a wall: one horizontal direction free, the other pinned. With both
+    # free (a floor, a deck, nothing at all) ICP had nothing to slide against, and its answer is the guess.
+    if params.degenerate_pose == "registration" and np.count_nonzero(horizontal & report.degenerate_mask) == 1:
+        floors[horizontal[report.degenerate_mask]] = 1.0 / params.max_sigma_horizontal_m**2
+    H_u = P @ H_u @ P + (D * floors[None, :]) @ D.T
     evals, V = np.linalg.eigh((H_u + H_u.T) / 2)
     cov_u = (V / np.maximum(evals, floor)[None, :]) @ V.T
     return np.asarray(cov_u * S[:, None] * S[None, :], dtype=np.float64)

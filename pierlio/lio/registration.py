@@ -48,11 +48,12 @@ class FrontendParams(StrictModel):
     # The scan the map gets is voxelized at this share of the voxel (kiss-icp: 0.5). At 0.5 a young map
     # samples a quay wall 0.5 m apart, and point-to-point ICP along the wall snaps to those samples: on calm
     # open-sea bags beside a quay the registration chain fell 0.8 m behind in the first 3 s (kiss-icp, at
-    # its 0.3 m frame, 0.18 m). Over 18 such seeds (30-74 s) the ATE averaged 0.175 m at 0.2 (median 0.07;
-    # one seed 1.28) against 0.63 at 0.5 (kiss-icp 0.31). But at 0.2 the pose published under the pier came
-    # out 0.067 m first-pose ATE against 0.030 smoothed (at 0.5: 0.016-0.020 against 0.020-0.022), failing the
-    # published-pose test; most of it is the first published pose's own tilt and height: hence 0.5 still.
-    frame_voxel_share: float = Field(0.5, gt=0.0, le=1.0)
+    # its 0.3 m frame, 0.18 m). At 0.2 ICP's answer along the wall is good to centimetres, which the
+    # degeneracy's ``max_sigma_horizontal_m`` relies on: over 18 calm seeds (30-74 s) the ATE averaged
+    # 0.085 m at 0.2 (worst 0.135) against 0.63 at 0.5 (kiss-icp 0.31); in waves and under the pier
+    # 0.015-0.041 m against 0.018-0.067. On eight of the calm seeds 0.3 averaged 0.13 with the same sigma,
+    # 0.2 0.087.
+    frame_voxel_share: float = Field(0.2, gt=0.0, le=1.0)
     max_points_per_voxel: int = Field(20, ge=1, le=100)
     map_max_distance_m: float | None = Field(None, gt=0.0)  # None: max_range_m
     max_iterations: int = Field(500, ge=1)

@@ -59,12 +59,20 @@ def test_a_long_wall_and_floor_leave_the_along_wall_translation_free() -> None:
     assert np.all(weak[:3] == 0.0)
     # The normals' noise alone leaves the along-wall eigenvalue far from zero: why eigenvalues do not decide.
     assert report.min_eigenvalue > 0
-    cov = dg.covariance(report, PARAMS)
-    # The free direction gets the capped sigma; the constrained ones stay at millimetres.
-    sigma_along = float(np.sqrt(weak[3:] @ cov[3:, 3:] @ weak[3:]))
-    assert abs(sigma_along - PARAMS.max_sigma_m) < 0.05 * PARAMS.max_sigma_m, sigma_along
     across_B = T[:3, :3].T @ np.array([0.0, 1.0, 0.0])
-    assert float(np.sqrt(across_B @ cov[3:, 3:] @ across_B)) < 0.01
+    # The free direction gets its capped sigma: ICP's answer along the wall (a horizontal translation) is
+    # worth a good point match's; where the pose keeps the IMU's prediction instead, only the weak floor,
+    # since the prediction must not come back as a measurement. The constrained directions stay at mm.
+    for degenerate_pose, expected_m in (
+        ("registration", PARAMS.max_sigma_horizontal_m),
+        ("prediction", PARAMS.max_sigma_m),
+    ):
+        params = PARAMS.model_copy(update={"degenerate_pose": degenerate_pose})
+        cov = dg.covariance(report, params)
+        sigma_along = float(np.sqrt(weak[3:] @ cov[3:, 3:] @ weak[3:]))
+        assert abs(sigma_along - expected_m) < 0.05 * expected_m, (degenerate_pose, sigma_along)
+        assert float(np.sqrt(across_B @ cov[3:, 3:] @ across_B)) < 0.01
+    assert PARAMS.max_sigma_horizontal_m < PARAMS.max_sigma_m / 5
 
 
 def test_an_end_wall_closes_the_degeneracy() -> None:
@@ -188,5 +196,9 @@ def test_a_few_fenders_keep_the_along_wall_translation_but_not_the_heave() -> No
     along_z = np.abs(translation_axes[2]) > 0.9
     assert not degenerate_t[along_x].any()  # 3 >= the horizontal bar of 1
     assert degenerate_t[along_z].all()  # 3 < the general bar of 5
+    # The degenerate heave keeps the weak floor (the pose keeps the prediction there), not the horizontal sigma.
+    cov = dg.covariance(report, params)
+    z_B = np.array([0.0, 0.0, 1.0])
+    assert abs(float(np.sqrt(z_B @ cov[3:, 3:] @ z_B)) - params.max_sigma_m) < 0.05 * params.max_sigma_m
     stricter = dg.analyse(_matches(normals, points), params.model_copy(update={"min_localizability_horizontal": 5.0}))
     assert stricter.degenerate_mask[3:][along_x].all()
