@@ -84,21 +84,20 @@ def test_open_sea_in_waves_beats_kiss_icp_twice(wavy_quay: Path) -> None:
 
 
 @pytest.mark.parametrize("seed", [4, 9])
-def test_calm_open_sea_beside_the_quay_initializes_and_stays_bounded(
+def test_calm_open_sea_beside_the_quay_is_no_worse_than_kiss_icp(
     tmp_path_factory: pytest.TempPathFactory, seed: int
 ) -> None:
     """Calm water: nothing excites the IMU, and only the quay's few fenders see along the wall, so the
-    along-wall velocity and the pitch are barely observable. Keeping the IMU's prediction along the wall ran
-    away on seed 4 (6.6 m ATE over these 30 s; kiss-icp 0.26 m); point-to-point ICP's answer there keeps both
-    seeds bounded (0.44 and 0.33 m with the initialization's IMU-predicted pass, 0.45 and 0.36 before), yet
-    worse than kiss-icp on seed 4: the issue's "never worse than kiss-icp in calm water" is not met beside a
-    quay. (The map sampled at a fifth of a voxel gives 0.055 and 0.058 m, but see ``frame_voxel_share`` for
-    why it is not the default.)"""
+    along-wall velocity is observable only through point-to-point ICP's answer there. Keeping the IMU's
+    prediction along the wall ran away on seed 4 (6.6 m ATE over these 30 s; kiss-icp 0.26 m); ICP's answer
+    with the 0.3 m floor kept it bounded but worse than kiss-icp (0.44 and 0.33 m); with its own 3 cm sigma on
+    a map fed at a fifth of a voxel, 0.079 and 0.125 m (kiss-icp 0.258 and 0.350)."""
     bag = _simulate(tmp_path_factory, "open-sea-square", seed, WaveSpec(height_m=0.0, period_s=2.0))
     ours, mine, theirs = _ours_and_kiss(bag)
     print(f"calm quay, seed {seed}: ATE {mine.rmse_m:.3f} m, kiss-icp {theirs.rmse_m:.3f} m")
     assert len(ours.stamps_ns) >= 0.8 * ours.stats.scans, ours.stats
-    assert mine.rmse_m <= 1.0, (mine, theirs)
+    assert mine.rmse_m <= 0.2, (mine, theirs)
+    assert mine.rmse_m <= theirs.rmse_m, (mine, theirs)
 
 
 def test_gnss_under_the_deck_rejects_corrupted_fixes_and_does_no_harm(wavy_pier: Path) -> None:
