@@ -1,7 +1,7 @@
 """Scan-to-map registration: kiss-icp's pieces driven by the IMU-predicted pose, with degeneracy-aware output.
 
 Per scan (points already deskewed into B at the scan's reference instant):
-1. two voxel levels as kiss-icp does: the scan at half a voxel (what the map gets, ``frame_voxel_share``)
+1. two voxel levels as kiss-icp does: the scan at a share of a voxel (what the map gets, ``frame_voxel_share``)
    and, from it, at 1.5 voxels (what ICP registers);
 2. kiss-icp's point-to-point ICP against the local voxel map, starting from the predicted pose, with its
    adaptive threshold (3 sigma correspondence gate, sigma the robust kernel);
