@@ -55,8 +55,8 @@ at ``frame_voxel_share`` 0.2 the fenders and bollards pin it to centimetres per 
 the quay (seeds 3-7, 9 and 12-21) the mean ATE went from 0.22 m to 0.085 (worst 0.76 -> 0.135; kiss-icp
 0.31, worst 0.45); sigma 0.015 gave 0.26, 0.02 0.14, 0.05 and 0.08 0.125; on six held-out runs (other
 seeds, starts and headings, away from the wall and toward it) 5 of 6 came out below kiss-icp (0.05-0.17 m
-against 0.27-1.69), the sixth 0.21 against 0.06 (heading straight at the wall). On a map fed at 0.5 the same
-sigma was worse (0.77 m mean over eight of the calm runs): there ICP's answer along the wall is itself off.
+against 0.27-1.69), the sixth 0.21 against 0.06 (heading straight at the wall). On a map fed at 0.5 a tight
+sigma was worse (0.05: 0.77 m mean over eight of the calm runs): there ICP's answer along the wall is off.
 It is only for the registration's answer, and only along a wall (one horizontal direction free, the other
 pinned): under ``degenerate_pose: prediction`` the pose along the wall is the IMU's, which must not come back
 as a measurement, and with both horizontal directions free (a floor, a deck, the first scan) ICP's answer is
