@@ -1,4 +1,6 @@
-"""Estimator speed against plain kiss-icp on the same bags (python -m pierlio.benchmarks.lio_speed BAG...).
+"""Estimator speed against plain kiss-icp on the same bags
+(python -m pierlio.benchmarks.lio_speed [--config FILE] BAG...; FILE: estimator settings as ``pierlio run``
+takes them, GNSS always off).
 
 Both read the same sweeps through the same reader; the time compared is each pipeline's own processing
 (ours: IMU, deskew, registration, smoothing, loop closure; kiss-icp: its register_frame), and the real-time
@@ -17,7 +19,8 @@ from rich.table import Table
 
 from pierlio.benchmarks.ate import ate
 from pierlio.benchmarks.peers import run_kiss_icp
-from pierlio.core.errors import PierlioError
+from pierlio.core.errors import ConfigError, PierlioError
+from pierlio.core.model import load_model
 from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.estimator import INIT_REASON
 from pierlio.lio.run import run_estimator
@@ -47,7 +50,22 @@ def _stage_table(rows: list[tuple[str, int, dict[str, float]]]) -> Table:
     return table
 
 
-def main(bags: list[Path]) -> None:
+def parse_args(argv: list[str]) -> tuple[EstimatorConfig, list[Path]]:
+    """(the estimator's settings, GNSS off; the bags) from ``[--config FILE] BAG...``."""
+    args = list(argv)
+    config = EstimatorConfig(use_gnss=False)
+    if args[:1] == ["--config"]:
+        if len(args) < 2:
+            raise ConfigError("--config needs a file")
+        config = load_model(EstimatorConfig, Path(args[1])).model_copy(update={"use_gnss": False})
+        args = args[2:]
+    if not args:
+        raise ConfigError("usage: python -m pierlio.benchmarks.lio_speed [--config FILE] BAG [BAG ...]")
+    return config, [Path(arg) for arg in args]
+
+
+def main(bags: list[Path], config: EstimatorConfig | None = None) -> None:
+    config = config if config is not None else EstimatorConfig(use_gnss=False)
     table = Table(title="estimator vs plain kiss-icp, same bags")
     for col in (
         "bag",
@@ -64,7 +82,7 @@ def main(bags: list[Path]) -> None:
     stage_rows: list[tuple[str, int, dict[str, float]]] = []
     for bag in bags:
         with open_recording(bag) as rec:
-            ours = run_estimator(rec, EstimatorConfig(use_gnss=False))
+            ours = run_estimator(rec, config)
         with open_recording(bag) as rec:
             peer = run_kiss_icp(rec)
         scans = max(ours.stats.scans, 1)
@@ -83,9 +101,8 @@ def main(bags: list[Path]) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 2:
-        sys.exit("usage: python -m pierlio.benchmarks.lio_speed BAG [BAG ...]")
     try:
-        main([Path(arg) for arg in sys.argv[1:]])
+        settings, paths = parse_args(sys.argv[1:])
+        main(paths, settings)
     except PierlioError as err:  # the one error root, reported once at the boundary
         sys.exit(f"lio_speed: {err}")

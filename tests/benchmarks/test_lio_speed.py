@@ -1,12 +1,16 @@
-"""The speed benchmark's per-stage table: every stage of every bag, per scan, registration's parts under it."""
+"""The speed benchmark's per-stage table (every stage of every bag, per scan, registration's parts under it)
+and its arguments."""
 
 from __future__ import annotations
 
 import io
+from pathlib import Path
 
+import pytest
 from rich.console import Console
 
-from pierlio.benchmarks.lio_speed import _edge_ms, _stage_table
+from pierlio.benchmarks.lio_speed import _edge_ms, _stage_table, parse_args
+from pierlio.core.errors import ConfigError
 
 
 def test_the_stage_table_shows_every_stage_per_scan() -> None:
@@ -30,3 +34,18 @@ def test_edge_times_of_an_empty_run_are_nan() -> None:
     first, last = _edge_ms([])
     assert first != first and last != last
     assert _edge_ms([1.0, 3.0]) == (2.0, 2.0)
+
+
+def test_the_arguments_take_an_estimator_config_and_keep_gnss_off(tmp_path: Path) -> None:
+    config, bags = parse_args(["a", "b"])
+    assert bags == [Path("a"), Path("b")] and not config.use_gnss
+    settings = tmp_path / "est.yaml"
+    settings.write_text("use_gnss: true\nfrontend:\n  frame_voxel_share: 0.5\n")
+    config, bags = parse_args(["--config", str(settings), "bag"])
+    assert bags == [Path("bag")] and config.frontend.frame_voxel_share == 0.5 and not config.use_gnss
+    settings.write_text("frontend:\n  frame_voxel_shar: 0.5\n")
+    with pytest.raises(ConfigError, match="frame_voxel_shar"):
+        parse_args(["--config", str(settings), "bag"])
+    for bad in ([], ["--config"], ["--config", str(settings)]):
+        with pytest.raises(ConfigError):
+            parse_args(bad)
