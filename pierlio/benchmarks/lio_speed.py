@@ -64,8 +64,7 @@ def parse_args(argv: list[str]) -> tuple[EstimatorConfig, list[Path]]:
     return config, [Path(arg) for arg in args]
 
 
-def main(bags: list[Path], config: EstimatorConfig | None = None) -> None:
-    config = config if config is not None else EstimatorConfig(use_gnss=False)
+def main(bags: list[Path], config: EstimatorConfig) -> None:
     table = Table(title="estimator vs plain kiss-icp, same bags")
     for col in (
         "bag",

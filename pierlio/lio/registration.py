@@ -52,8 +52,8 @@ class FrontendParams(StrictModel):
     # degeneracy's ``max_sigma_horizontal_m`` relies on: over 18 calm seeds (30-74 s) the ATE averaged
     # 0.085 m at 0.2 (worst 0.135) against 0.63 at 0.5 (kiss-icp 0.31); in waves and under the pier
     # 0.015-0.041 m against 0.018-0.067; in the pool (seven Table II cases) 0.043 on average against 0.059,
-    # though worse on three (worst 0.099 against 0.068). 0.3 did better on three pool cases (0.020-0.037) but averaged
-    # 0.15 in calm water, worse than kiss-icp on one seed.
+    # though worse on three (worst 0.099 against 0.068). 0.3 did better on three pool cases (0.020-0.037)
+    # but averaged 0.15 in calm water, worse than kiss-icp on one seed.
     frame_voxel_share: float = Field(0.2, gt=0.0, le=1.0)
     max_points_per_voxel: int = Field(20, ge=1, le=100)
     map_max_distance_m: float | None = Field(None, gt=0.0)  # None: max_range_m
