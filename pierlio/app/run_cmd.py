@@ -82,6 +82,7 @@ def write_outputs(result: RunResult, cfg: EstimatorConfig, out: Path, alignment:
     out.mkdir(parents=True, exist_ok=True)
     write_tum(out / "trajectory.tum", result.stamps_ns, result.T_L_B)
     write_tum(out / "trajectory_imu.tum", result.imu_stamps_ns, result.imu_T_L_B)
+    write_tum(out / "trajectory_frontend.tum", result.frontend_stamps_ns, result.frontend_T_map_B)
     write_pcd(out / "map.pcd", result.map_points)
     write_rows_csv(out / "keyframes.csv", result.records)
     (out / "config.yaml").write_text(yaml.safe_dump(json.loads(cfg.model_dump_json()), sort_keys=False))
@@ -109,13 +110,20 @@ def write_outputs(result: RunResult, cfg: EstimatorConfig, out: Path, alignment:
         "T_ENU_L": None if result.T_ENU_L is None else np.asarray(result.T_ENU_L).tolist(),
     }
     if len(result.truth_stamps_ns) >= 2 and len(result.stamps_ns) >= 2:
+        chosen = cast(Alignment, alignment)
         try:
-            chosen = cast(Alignment, alignment)
             error: AteResult = ate(result.stamps_ns, result.T_L_B, result.truth_stamps_ns, result.truth_T, chosen)
             summary.update({"ate_rmse_m": error.rmse_m, "ate_alignment": alignment, "ate": error.as_dict(),
                             "end_error_percent": 100 * error.end_error_m / max(error.path_length_m, 1e-9)})  # fmt: skip
         except MetricsError as err:
             summary["ate_error"] = str(err)
+        # The front end's own chain under the same alignment: what the back end adds over it (or costs).
+        try:
+            front = ate(result.frontend_stamps_ns, result.frontend_T_map_B, result.truth_stamps_ns, result.truth_T,
+                        chosen)  # fmt: skip
+            summary["frontend_ate_rmse_m"] = front.rmse_m
+        except MetricsError as err:
+            summary["frontend_ate_error"] = str(err)
     write_json(out / "summary.json", summary)
     return summary
 
@@ -147,7 +155,7 @@ def _print(summary: dict[str, Any], out: Path) -> None:
     table.add_column("value", justify="right")
     for key in ("duration_s", "scans", "states", "keyframes", "processing_s", "realtime_factor", "gnss_fixes_used",
                 "gnss_fixes_rejected", "loop_closures", "lidar_factors_rejected", "ate_rmse_m",
-                "end_error_percent", "ate_enu_no_alignment_m"):  # fmt: skip
+                "end_error_percent", "frontend_ate_rmse_m", "ate_enu_no_alignment_m"):  # fmt: skip
         if key in summary:
             value = summary[key]
             table.add_row(key, f"{value:.3f}" if isinstance(value, float) else str(value))
@@ -156,4 +164,7 @@ def _print(summary: dict[str, Any], out: Path) -> None:
         c = summary["gnss_corruption"]
         console.print(f"corrupted fixes rejected: {c['corrupted_rejected']} of {c['corrupted']}; "
                       f"good fixes used: {c['good_used']} of {c['good']}")  # fmt: skip
-    console.print(f"wrote {out}/trajectory.tum, trajectory_imu.tum, map.pcd, keyframes.csv, summary.json, config.yaml")
+    console.print(
+        f"wrote {out}/trajectory.tum, trajectory_imu.tum, trajectory_frontend.tum, map.pcd, keyframes.csv, "
+        "summary.json, config.yaml"
+    )

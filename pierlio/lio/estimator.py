@@ -131,6 +131,7 @@ class Estimator:
         self._loops = LoopCloser(config.loops, config.keyframes, config.frontend)
         self._last_keyframe: tuple[int, FloatArray] | None = None
         self._finished: list[tuple[int, FloatArray]] = []  # states of smoothers retired by a recovery
+        self._frontend_poses: list[tuple[int, FloatArray]] = []  # (scan time, the pose the front end carried)
         sp = config.surface
         self._level = WaterLevel(LevelParams(sp.height_sigma_m, sp.level_walk_m_per_sqrt_s))
         self._ahrs: deque[tuple[int, tuple[float, float, float, float]]] = deque()  # (stamp, quat_wxyz)
@@ -180,6 +181,16 @@ class Estimator:
         rows.sort(key=lambda r: r[0])
         if not rows:
             return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4))
+        return np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1] for r in rows])
+
+    def frontend_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
+        """(stamps ns (n,), T_map_B (n, 4, 4)) of every scan as the front end placed it in its own map: the
+        registration where it was trusted, the IMU-predicted guess where not. The map starts in L and drifts
+        from it; the smoother's trajectory does not follow it (only relative motion crosses, see the module
+        docstring). Scoring both against the truth shows what the back end adds, or costs."""
+        if not self._frontend_poses:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4))
+        rows = self._frontend_poses
         return np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1] for r in rows])
 
     def imu_rate_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
@@ -296,6 +307,7 @@ class Estimator:
         self._k = len(result.scans) - 1
         self._T_reg_last = self._T_reg_state = result.T_L_B[-1]
         self._t_scan_last = result.scans[-1].stamp_ns
+        self._frontend_poses += [(scan.stamp_ns, T) for scan, T in zip(result.scans, result.T_L_B, strict=True)]
         for i, scan in enumerate(result.scans):
             self._loops.consider(i, scan.stamp_ns, scan.points_B)
             self.records.append(self._record(scan.stamp_ns, i, scan.registration, True, INIT_REASON, 0.0))
@@ -329,6 +341,7 @@ class Estimator:
             step = so3.inverse(self._T_reg_last) @ reg.T_L_B
             self._chain_cov = compose_covariance(self._chain_cov, step, self._lidar_cov(reg))
         self._T_reg_last, self._t_scan_last = (reg.T_L_B if healthy else guess), ref
+        self._frontend_poses.append((ref, self._T_reg_last))
         T_prev_scan = so3.inverse(self._T_reg_state) @ self._T_reg_last
         keyframe = healthy and self._is_keyframe(prev.T_L_B @ T_prev_scan, ref)
         # A state when the interval is up (within half a scan), at a keyframe, and where the IMU must bridge.

@@ -34,6 +34,8 @@ class RunResult:
     T_L_B: np.ndarray
     imu_stamps_ns: np.ndarray
     imu_T_L_B: np.ndarray
+    frontend_stamps_ns: np.ndarray  # the front end's own chain, in its map frame (Estimator.frontend_trajectory)
+    frontend_T_map_B: np.ndarray
     map_points: FloatArray
     records: list[ScanRecord]
     stats: EstimatorStats
@@ -106,11 +108,14 @@ def run_estimator(
     wall = time.perf_counter() - tic
     stamps, poses = estimator.trajectory()
     imu_stamps, imu_poses = estimator.imu_rate_trajectory()
+    frontend_stamps, frontend_poses = estimator.frontend_trajectory()
     return RunResult(
         stamps_ns=stamps,
         T_L_B=poses,
         imu_stamps_ns=imu_stamps,
         imu_T_L_B=imu_poses,
+        frontend_stamps_ns=frontend_stamps,
+        frontend_T_map_B=frontend_poses,
         map_points=estimator.map_points(),
         records=estimator.records,
         stats=estimator.stats,
