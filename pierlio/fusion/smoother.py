@@ -400,6 +400,10 @@ class Smoother:
         v = self._new_values.atVector(key) if pending else self._isam.calculateEstimateVector(key)
         return np.asarray(v, dtype=np.float64)
 
+    def pose_value(self, key: int) -> gtsam.Pose3:
+        """A Pose3 variable's value (e.g. a map frame added through ``add_factor``)."""
+        return self._value_pose(key)
+
     def scalar(self, key: int) -> float:
         """A scalar variable's value (e.g. a water level added through ``add_factor``)."""
         if self._new_values.exists(key):

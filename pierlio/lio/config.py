@@ -85,6 +85,17 @@ class SurfaceParams(StrictModel):
     level_walk_m_per_sqrt_s: float = Field(0.005, gt=0.0)  # 0.3 m in an hour: tides
 
 
+class MapAnchorParams(StrictModel):
+    """Every state's registered position as a measurement in the front end's map, a frame the graph
+    estimates (fusion/map_frame.py): scan-to-map errors do not add up from scan to scan, and the relative
+    factor alone let the IMU bend a calm-water trajectory away from a better registration chain."""
+
+    enabled: bool = True
+    tilt_sigma_rad: float = Field(0.01, gt=0.0, le=0.5)
+    walk_m_per_sqrt_s: float = Field(0.01, gt=0.0)
+    walk_rad_per_sqrt_s: float = Field(0.0005, gt=0.0)
+
+
 class AhrsParams(StrictModel):
     """The optional AHRS roll/pitch factor (fusion/attitude.py): off by default, since a 6-axis IMU is
     enough and the graph's gravity already pins roll and pitch; on, it bounds a slow tilt drift where the
@@ -106,6 +117,7 @@ class EstimatorConfig(StrictModel):
     health: HealthParams = HealthParams()
     gnss: GnssUseParams = GnssUseParams()
     surface: SurfaceParams = SurfaceParams()
+    map_anchor: MapAnchorParams = MapAnchorParams()
     ahrs: AhrsParams = AhrsParams()
     deskew: Literal["imu", "none"] = "imu"
     # A scan becomes a smoother state this often (and at every keyframe and untrusted registration); the

@@ -10,8 +10,9 @@ map keyframes feed loop closure. A scan whose registration is not trusted adds n
 bridges it), and the map is not updated with it.
 
 The registration lives in its own frame (the map's): poses it returns drift with the map, the smoother's do
-not. Only relative motion crosses between them: the guess is the last registered pose moved by the IMU's
-predicted increment, and the LiDAR factor is the increment between consecutive registrations.
+not. The guess is the last registered pose moved by the IMU's predicted increment; the LiDAR factors are the
+increment between consecutive registrations and each state's registered position in the map, a frame the
+graph estimates and lets drift slowly (fusion/map_frame.py).
 """
 
 from __future__ import annotations
@@ -22,13 +23,14 @@ from collections import Counter, defaultdict, deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from gtsam.symbol_shorthand import W, X
+from gtsam.symbol_shorthand import M, W, X
 
 from pierlio.core.errors import NavError, PierlioError
 from pierlio.drivers.types import FixQuality, GnssFix, ImuSample, PointCloud
 from pierlio.fusion import attitude
 from pierlio.fusion.errors import FusionError
 from pierlio.fusion.gnss import fix_covariance
+from pierlio.fusion.map_frame import MapFrame, MapFrameParams
 from pierlio.fusion.preintegration import ImuBias, ImuPreintegrator
 from pierlio.fusion.records import KeyframeState
 from pierlio.fusion.smoother import Smoother
@@ -134,6 +136,8 @@ class Estimator:
         self._frontend_poses: list[tuple[int, FloatArray]] = []  # (scan time, the pose the front end carried)
         sp = config.surface
         self._level = WaterLevel(LevelParams(sp.height_sigma_m, sp.level_walk_m_per_sqrt_s))
+        ap = config.map_anchor
+        self._map_frame = MapFrame(MapFrameParams(ap.tilt_sigma_rad, ap.walk_m_per_sqrt_s, ap.walk_rad_per_sqrt_s))
         self._ahrs: deque[tuple[int, tuple[float, float, float, float]]] = deque()  # (stamp, quat_wxyz)
         self._ahrs_last_ns: int | None = None  # the state time of the last AHRS factor
 
@@ -186,8 +190,8 @@ class Estimator:
     def frontend_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
         """(stamps ns (n,), T_map_B (n, 4, 4)) of every scan as the front end placed it in its own map: the
         registration where it was trusted, the IMU-predicted guess where not. The map starts in L and drifts
-        from it; the smoother's trajectory does not follow it (only relative motion crosses, see the module
-        docstring). Scoring both against the truth shows what the back end adds, or costs."""
+        from it, and the smoother places it (see the module docstring). Scoring both against the truth shows
+        what the back end adds, or costs."""
         if not self._frontend_poses:
             return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4))
         rows = self._frontend_poses
@@ -359,6 +363,8 @@ class Estimator:
         else:
             self.stats.lidar_rejected += 1
         smoother.add_keyframe(k, ref, pim, lidar_between=between)
+        if healthy:
+            self._map_anchor(smoother, k, ref, reg)
         self._surface_prior(smoother, k, ref, float(T_L_ref[2, 3]))
         self._tilt_prior(smoother, k, ref)
         self._k = k
@@ -377,6 +383,18 @@ class Estimator:
         record.gnss_used, record.gnss_rejected, record.gnss_reasons, record.loop_closure = used, rejected, reasons, loop
         record.keyframe = keyframe
         self.records.append(record)
+
+    def _map_anchor(self, smoother: Smoother, k: int, t_ns: int, reg: RegistrationResult) -> None:
+        """State ``k``'s registered position in the map frame (fusion/map_frame.py), when configured."""
+        if not self.config.map_anchor.enabled:
+            return
+        j = self._map_frame.current
+        previous = None if j is None else smoother.pose_value(M(j))
+        R_map_B = self._T_reg_last[:3, :3]
+        cov = R_map_B @ self._lidar_cov(reg)[3:, 3:] @ R_map_B.T
+        factors, values = self._map_frame.factors_for(k, t_ns, self._T_reg_last[:3, 3], cov, previous)
+        for i, factor in enumerate(factors):
+            smoother.add_factor(factor, values if i == 0 else None)
 
     def _surface_prior(self, smoother: Smoother, k: int, t_ns: int, z_guess_m: float) -> None:
         if not self.config.surface.enabled:
@@ -428,6 +446,7 @@ class Estimator:
             smoother.update()
         except PierlioError:
             self._level.rollback()
+            self._map_frame.rollback()
             # The failed batch (and the state it added) is gone: continue from the last good state.
             self.stats.smoother_errors += 1
             latest = smoother.latest
@@ -436,6 +455,7 @@ class Estimator:
         finally:
             self._stage("smoother", since)
         self._level.committed()
+        self._map_frame.committed()
 
     def _healthy(self, reg: RegistrationResult) -> tuple[bool, str]:
         h = self.config.health
@@ -542,6 +562,7 @@ class Estimator:
         fresh.initialize(k + 1, state.t_ns + 1, self._T_reg_last, np.zeros(3), state.bias)
         fresh.update()
         self._level.reset()
+        self._map_frame.reset()
         self._smoother, self._k = fresh, k + 1
         self._T_reg_state, self._t_scan_last = self._T_reg_last, state.t_ns + 1
         self._chain_cov = np.zeros((6, 6))

@@ -22,7 +22,7 @@ from pierlio.recordings.source import open_recording
 from pierlio.recordings.tf import odometry_pose
 from pierlio.sim.boat_config import load_boat_config
 from pierlio.sim.record import record
-from pierlio.sim.scenario import WaveSpec, builtin_scenario
+from pierlio.sim.scenario import StartPose, WaveSpec, builtin_scenario
 
 SECOND = 1_000_000_000
 
@@ -97,6 +97,25 @@ def test_calm_open_sea_beside_the_quay_is_no_worse_than_kiss_icp(
     print(f"calm quay, seed {seed}: ATE {mine.rmse_m:.3f} m, kiss-icp {theirs.rmse_m:.3f} m")
     assert len(ours.stamps_ns) >= 0.8 * ours.stats.scans, ours.stats
     assert mine.rmse_m <= 0.2, (mine, theirs)
+    assert mine.rmse_m <= theirs.rmse_m, (mine, theirs)
+
+
+@pytest.mark.parametrize(("seed", "y_m"), [(43, 12.0), (48, 9.0)])
+def test_calm_water_heading_at_the_quay_wall_is_no_worse_than_kiss_icp(
+    tmp_path_factory: pytest.TempPathFactory, seed: int, y_m: float
+) -> None:
+    """Calm water, 9-12 m off the quay wall and heading at it, then along it (40 s). The front end's
+    registration chain is good here, and the relative LiDAR factor alone let the IMU bend the smoothed
+    trajectory away from it: 0.214 and 0.069 m ATE against kiss-icp's 0.061 and 0.047. With the registered
+    positions as measurements in the map frame (fusion/map_frame.py): 0.041 and 0.039 m."""
+    calm, start = WaveSpec(height_m=0.0, period_s=2.0), StartPose(x_m=-25.0, y_m=y_m, yaw_deg=-90.0)
+    update = {"duration_s": 40.0, "seed": seed, "waves": calm, "start": start}
+    scenario = builtin_scenario("open-sea-square").model_copy(update=update)
+    bag = tmp_path_factory.mktemp("wall") / f"wall{seed}"
+    record(scenario, load_boat_config(), T200Model.default(), bag)
+    ours, mine, theirs = _ours_and_kiss(bag)
+    print(f"heading at the wall, seed {seed}: ATE {mine.rmse_m:.3f} m, kiss-icp {theirs.rmse_m:.3f} m")
+    assert len(ours.stamps_ns) >= 0.8 * ours.stats.scans, ours.stats
     assert mine.rmse_m <= theirs.rmse_m, (mine, theirs)
 
 

@@ -1,0 +1,121 @@
+"""The front end's map as a frame the graph estimates: each scan-to-map position is a measurement in it.
+
+The registration holds every scan against one map, so its position error does not add up from scan to
+scan; it is the map's own error, which changes slowly (a map extended while the boat moves drifts with it).
+The LiDAR's relative-pose factor between states alone models that error as a random walk with the
+covariances of the scans summed, and lets the IMU bend the trajectory by as much. In calm water there is
+little to correct that with: on seven calm 40 s runs heading at a quay wall the chain of registrations
+came out at 0.022 m ATE (se3-aligned), the smoothed trajectory at 0.043-0.080 and kiss-icp at 0.026-0.048
+(first-pose: 0.069-0.214 smoothed against kiss-icp's 0.035-0.257).
+
+So each state also gets its registered position, tied through a map frame M = T_L_map:
+r = t_L(X_k) - M_k * p_map_k, with the registration's translation covariance. M starts at L (the map is
+built there from the initialization's poses), except for a tilt within ``tilt_sigma_rad``: the graph's
+gravity places the map's tilt, which ICP's rotation alone lets wander by tenths of a degree. M_k walks from
+state to state by ``walk_m_per_sqrt_s`` and ``walk_rad_per_sqrt_s``, so a loop closure or GNSS can still
+move the trajectory off the map where the map has drifted. Only the translation is a measurement: the
+orientation still comes from the relative factor, the gyro and gravity (anchoring the rotation too dragged
+the tilt along with ICP's, 0.18-0.28 m ATE on the wall runs).
+
+Measured (GNSS off; 18 calm quay runs / 12 held-out calm runs / 7 runs in waves or under the pier), mean
+ATE in m: without 0.085 / 0.122 / 0.029, with 0.056 / 0.071 / 0.031; held-out runs worse than kiss-icp: 5
+without, none with. A faster walk (0.03 m, 1 mrad per sqrt s) was worse everywhere (0.100 / 0.089 / 0.039);
+no walk slightly better in calm water (0.050 / 0.080 / 0.031) but leaves GNSS nothing to correct.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gtsam
+import numpy as np
+from gtsam.symbol_shorthand import M, X
+
+from pierlio.fusion.errors import FusionError
+from pierlio.fusion.noise import FloatArray, diagonal
+
+_PINNED = 1e-3  # sigma (m, rad) of the first map frame's yaw and position: L and the map start together
+
+
+@dataclass(frozen=True, slots=True)
+class MapFrameParams:
+    tilt_sigma_rad: float  # how far the map may lean from L at the start
+    walk_m_per_sqrt_s: float
+    walk_rad_per_sqrt_s: float
+
+
+def _skew(v: FloatArray) -> FloatArray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def anchor_error(p_map_m: FloatArray):  # type: ignore[no-untyped-def]
+    """The residual t_L(X) - M * p_map of one registered position, with GTSAM's right-perturbation Jacobians."""
+
+    def error(this: gtsam.CustomFactor, values: gtsam.Values, jacobians: list[FloatArray] | None) -> FloatArray:
+        key_x, key_m = this.keys()
+        pose, frame = values.atPose3(key_x), values.atPose3(key_m)
+        R_L_map = frame.rotation().matrix()
+        if jacobians is not None:
+            # d t_L(X) / d xi_X = [0, R_X]; d (M p) / d xi_M = [-R_M [p]x, R_M].
+            jacobians[0] = np.hstack([np.zeros((3, 3)), pose.rotation().matrix()])
+            jacobians[1] = np.hstack([R_L_map @ _skew(p_map_m), -R_L_map])
+        return np.asarray(pose.translation() - (R_L_map @ p_map_m + frame.translation()), dtype=np.float64)
+
+    return error
+
+
+def anchor_factor(k: int, j: int, p_map_m: FloatArray, cov_map_m2: FloatArray) -> gtsam.CustomFactor:
+    """State ``k``'s registered position ``p_map_m`` (covariance in the map's axes) in map frame ``j``."""
+    p = np.array(p_map_m, dtype=np.float64).reshape(3)
+    return gtsam.CustomFactor(gtsam.noiseModel.Gaussian.Covariance(np.asarray(cov_map_m2)), [X(k), M(j)],
+                              anchor_error(p))  # fmt: skip
+
+
+class MapFrame:
+    """Hands out, per state, its map frame variable, the walk from the previous one, and the anchor."""
+
+    def __init__(self, params: MapFrameParams) -> None:
+        self.params = params
+        self._last: tuple[int, int] | None = None  # (k, t_ns) of the newest map frame handed out
+        self._before_batch: list[tuple[int, int] | None] = []
+
+    @property
+    def current(self) -> int | None:
+        return None if self._last is None else self._last[0]
+
+    def factors_for(
+        self, k: int, t_ns: int, p_map_m: FloatArray, cov_map_m2: FloatArray, previous: gtsam.Pose3 | None
+    ) -> tuple[list[gtsam.NonlinearFactor], gtsam.Values]:
+        """The factors and new values for state ``k``: ``previous`` is the last map frame's estimate (None
+        for the first, which starts at L)."""
+        values = gtsam.Values()
+        factors: list[gtsam.NonlinearFactor] = []
+        if not self._before_batch:
+            self._before_batch.append(self._last)
+        p = self.params
+        if self._last is None:
+            values.insert(M(k), gtsam.Pose3())
+            sigmas = [p.tilt_sigma_rad, p.tilt_sigma_rad, _PINNED, _PINNED, _PINNED, _PINNED]
+            factors.append(gtsam.PriorFactorPose3(M(k), gtsam.Pose3(), diagonal(sigmas)))
+        else:
+            k_prev, t_prev = self._last
+            if k <= k_prev or t_ns <= t_prev or previous is None:
+                raise FusionError(f"the map frame of state {k} at {t_ns} ns does not follow state {k_prev}'s")
+            root_dt = float(np.sqrt((t_ns - t_prev) / 1e9))
+            walk = [p.walk_rad_per_sqrt_s * root_dt] * 3 + [p.walk_m_per_sqrt_s * root_dt] * 3
+            values.insert(M(k), previous)
+            factors.append(gtsam.BetweenFactorPose3(M(k_prev), M(k), gtsam.Pose3(), diagonal(walk)))
+        self._last = (k, t_ns)
+        factors.append(anchor_factor(k, k, p_map_m, cov_map_m2))
+        return factors, values
+
+    def committed(self) -> None:
+        self._before_batch.clear()
+
+    def rollback(self) -> None:
+        if self._before_batch:
+            self._last = self._before_batch.pop()
+
+    def reset(self) -> None:
+        self._last = None
+        self._before_batch.clear()
