@@ -8,19 +8,22 @@ little to correct that with: on seven calm 40 s runs heading at a quay wall the 
 came out at 0.022 m ATE (se3-aligned), the smoothed trajectory at 0.043-0.080 and kiss-icp at 0.026-0.048
 (first-pose: 0.069-0.214 smoothed against kiss-icp's 0.035-0.257).
 
-So each state also gets its registered position, tied through a map frame M = T_L_map:
-r = t_L(X_k) - M_k * p_map_k, with the registration's translation covariance. M starts at L (the map is
-built there from the initialization's poses), except for a tilt within ``tilt_sigma_rad``: the graph's
-gravity places the map's tilt, which ICP's rotation alone lets wander by tenths of a degree. M_k walks from
-state to state by ``walk_m_per_sqrt_s`` and ``walk_rad_per_sqrt_s``, so a loop closure or GNSS can still
-move the trajectory off the map where the map has drifted. Only the translation is a measurement: the
-orientation still comes from the relative factor, the gyro and gravity (anchoring the rotation too dragged
-the tilt along with ICP's, 0.18-0.28 m ATE on the wall runs).
+So each state also gets its registered position, tied through a map frame M = T_L_map: a relative pose
+M -> X_k measured as the registered T_map_B, with the registration's translation covariance and a rotation
+sigma of ``_FREE_ROTATION_RAD`` (only the translation is a measurement: the orientation comes from the
+relative factor, the gyro and gravity; anchoring it too dragged the tilt along with ICP's, 0.18-0.28 m ATE
+on the wall runs). M starts at L (the map is built there from the initialization's poses), except for a
+tilt within ``tilt_sigma_rad``: the graph's gravity places the map's tilt, which ICP's rotation alone lets
+wander by tenths of a degree. A new frame begins at every keyframe, walking from the one before by
+``walk_m_per_sqrt_s`` and ``walk_rad_per_sqrt_s``, so a loop closure or GNSS can still move the trajectory
+off the map where the map has drifted; the states between keyframes share their keyframe's frame (a frame
+per state cost 13-15 % more time per scan through the wider Bayes tree, for the same accuracy).
 
 Measured (GNSS off; 18 calm quay runs / 12 held-out calm runs / 7 runs in waves or under the pier), mean
-ATE in m: without 0.085 / 0.122 / 0.029, with 0.056 / 0.071 / 0.031; held-out runs worse than kiss-icp: 5
-without, none with. A faster walk (0.03 m, 1 mrad per sqrt s) was worse everywhere (0.100 / 0.089 / 0.039);
-no walk slightly better in calm water (0.050 / 0.080 / 0.031) but leaves GNSS nothing to correct.
+ATE in m: without 0.085 / 0.122 / 0.029, with 0.053 / 0.084 / 0.031; held-out runs worse than kiss-icp: 5
+without, none with. With a frame per state and a faster walk (0.03 m, 1 mrad per sqrt s) it was worse
+everywhere (0.100 / 0.089 / 0.039); with no walk slightly better in calm water (0.050 / 0.080 / 0.031), but
+that leaves GNSS nothing to correct.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from pierlio.fusion.errors import FusionError
 from pierlio.fusion.noise import FloatArray, diagonal
 
 _PINNED = 1e-3  # sigma (m, rad) of the first map frame's yaw and position: L and the map start together
+_FREE_ROTATION_RAD = 1.0  # the anchor's rotation sigma: the registration's orientation is not used
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,31 +48,14 @@ class MapFrameParams:
     walk_rad_per_sqrt_s: float
 
 
-def _skew(v: FloatArray) -> FloatArray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def anchor_error(p_map_m: FloatArray):  # type: ignore[no-untyped-def]
-    """The residual t_L(X) - M * p_map of one registered position, with GTSAM's right-perturbation Jacobians."""
-
-    def error(this: gtsam.CustomFactor, values: gtsam.Values, jacobians: list[FloatArray] | None) -> FloatArray:
-        key_x, key_m = this.keys()
-        pose, frame = values.atPose3(key_x), values.atPose3(key_m)
-        R_L_map = frame.rotation().matrix()
-        if jacobians is not None:
-            # d t_L(X) / d xi_X = [0, R_X]; d (M p) / d xi_M = [-R_M [p]x, R_M].
-            jacobians[0] = np.hstack([np.zeros((3, 3)), pose.rotation().matrix()])
-            jacobians[1] = np.hstack([R_L_map @ _skew(p_map_m), -R_L_map])
-        return np.asarray(pose.translation() - (R_L_map @ p_map_m + frame.translation()), dtype=np.float64)
-
-    return error
-
-
-def anchor_factor(k: int, j: int, p_map_m: FloatArray, cov_map_m2: FloatArray) -> gtsam.CustomFactor:
-    """State ``k``'s registered position ``p_map_m`` (covariance in the map's axes) in map frame ``j``."""
-    p = np.array(p_map_m, dtype=np.float64).reshape(3)
-    return gtsam.CustomFactor(gtsam.noiseModel.Gaussian.Covariance(np.asarray(cov_map_m2)), [X(k), M(j)],
-                              anchor_error(p))  # fmt: skip
+def anchor_factor(k: int, j: int, T_map_B: FloatArray, cov_t_B_m2: FloatArray) -> gtsam.BetweenFactorPose3:
+    """State ``k``'s registered pose ``T_map_B`` in map frame ``j``; ``cov_t_B_m2`` is the registration's
+    translation covariance (body axes, as GTSAM's relative-pose error is expressed)."""
+    cov = np.zeros((6, 6))
+    cov[:3, :3] = np.eye(3) * _FREE_ROTATION_RAD**2
+    cov[3:, 3:] = np.asarray(cov_t_B_m2, dtype=np.float64)
+    return gtsam.BetweenFactorPose3(M(j), X(k), gtsam.Pose3(np.asarray(T_map_B, dtype=np.float64)),
+                                    gtsam.noiseModel.Gaussian.Covariance(cov))  # fmt: skip
 
 
 class MapFrame:
@@ -84,10 +71,16 @@ class MapFrame:
         return None if self._last is None else self._last[0]
 
     def factors_for(
-        self, k: int, t_ns: int, p_map_m: FloatArray, cov_map_m2: FloatArray, previous: gtsam.Pose3 | None
+        self,
+        k: int,
+        t_ns: int,
+        T_map_B: FloatArray,
+        cov_t_B_m2: FloatArray,
+        previous: gtsam.Pose3 | None,
+        new_frame: bool,
     ) -> tuple[list[gtsam.NonlinearFactor], gtsam.Values]:
-        """The factors and new values for state ``k``: ``previous`` is the last map frame's estimate (None
-        for the first, which starts at L)."""
+        """The factors and new values for state ``k`` (``new_frame``: a keyframe, which begins a frame; the
+        first state always does). ``previous`` is the current frame's estimate (None before the first)."""
         values = gtsam.Values()
         factors: list[gtsam.NonlinearFactor] = []
         if not self._before_batch:
@@ -97,7 +90,8 @@ class MapFrame:
             values.insert(M(k), gtsam.Pose3())
             sigmas = [p.tilt_sigma_rad, p.tilt_sigma_rad, _PINNED, _PINNED, _PINNED, _PINNED]
             factors.append(gtsam.PriorFactorPose3(M(k), gtsam.Pose3(), diagonal(sigmas)))
-        else:
+            self._last = (k, t_ns)
+        elif new_frame:
             k_prev, t_prev = self._last
             if k <= k_prev or t_ns <= t_prev or previous is None:
                 raise FusionError(f"the map frame of state {k} at {t_ns} ns does not follow state {k_prev}'s")
@@ -105,8 +99,8 @@ class MapFrame:
             walk = [p.walk_rad_per_sqrt_s * root_dt] * 3 + [p.walk_m_per_sqrt_s * root_dt] * 3
             values.insert(M(k), previous)
             factors.append(gtsam.BetweenFactorPose3(M(k_prev), M(k), gtsam.Pose3(), diagonal(walk)))
-        self._last = (k, t_ns)
-        factors.append(anchor_factor(k, k, p_map_m, cov_map_m2))
+            self._last = (k, t_ns)
+        factors.append(anchor_factor(k, self._last[0], T_map_B, cov_t_B_m2))
         return factors, values
 
     def committed(self) -> None:

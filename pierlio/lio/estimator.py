@@ -364,7 +364,7 @@ class Estimator:
             self.stats.lidar_rejected += 1
         smoother.add_keyframe(k, ref, pim, lidar_between=between)
         if healthy:
-            self._map_anchor(smoother, k, ref, reg)
+            self._map_anchor(smoother, k, ref, reg, keyframe)
         self._surface_prior(smoother, k, ref, float(T_L_ref[2, 3]))
         self._tilt_prior(smoother, k, ref)
         self._k = k
@@ -384,15 +384,14 @@ class Estimator:
         record.keyframe = keyframe
         self.records.append(record)
 
-    def _map_anchor(self, smoother: Smoother, k: int, t_ns: int, reg: RegistrationResult) -> None:
+    def _map_anchor(self, smoother: Smoother, k: int, t_ns: int, reg: RegistrationResult, keyframe: bool) -> None:
         """State ``k``'s registered position in the map frame (fusion/map_frame.py), when configured."""
         if not self.config.map_anchor.enabled:
             return
         j = self._map_frame.current
         previous = None if j is None else smoother.pose_value(M(j))
-        R_map_B = self._T_reg_last[:3, :3]
-        cov = R_map_B @ self._lidar_cov(reg)[3:, 3:] @ R_map_B.T
-        factors, values = self._map_frame.factors_for(k, t_ns, self._T_reg_last[:3, 3], cov, previous)
+        cov = self._lidar_cov(reg)[3:, 3:]
+        factors, values = self._map_frame.factors_for(k, t_ns, self._T_reg_last, cov, previous, keyframe)
         for i, factor in enumerate(factors):
             smoother.add_factor(factor, values if i == 0 else None)
 

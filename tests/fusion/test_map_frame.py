@@ -1,5 +1,5 @@
-"""The map-frame anchor: its Jacobians against finite differences, the frame chain's bookkeeping, and that
-a small graph places a tilted map where gravity-free positions alone could not."""
+"""The map-frame anchor: what it measures, the frame chain's bookkeeping, and that a small graph places a
+tilted map by the states' heights."""
 
 from __future__ import annotations
 
@@ -15,42 +15,39 @@ PARAMS = MapFrameParams(tilt_sigma_rad=0.01, walk_m_per_sqrt_s=0.01, walk_rad_pe
 SECOND = 1_000_000_000
 
 
-def _random_pose(rng: np.random.Generator) -> gtsam.Pose3:
-    return gtsam.Pose3(gtsam.Rot3.Expmap(rng.normal(0.0, 0.5, 3)), rng.normal(0.0, 5.0, 3))
+def _pose(p: np.ndarray, R: gtsam.Rot3 | None = None) -> np.ndarray:
+    return gtsam.Pose3(R if R is not None else gtsam.Rot3(), p).matrix()
 
 
-def test_jacobians_match_finite_differences() -> None:
-    rng = np.random.default_rng(7)
-    p_map = rng.normal(0.0, 10.0, 3)
-    factor = anchor_factor(1, 1, p_map, np.eye(3))  # unit noise: whitened = raw
+def test_the_anchor_measures_the_position_not_the_orientation() -> None:
+    """A 1 cm offset along the registration's sigma of 1 cm is one sigma; a 1 deg tilt between the graph's
+    orientation and the registration's costs next to nothing (the orientation is not measured)."""
+    factor = anchor_factor(1, 0, _pose(np.array([3.0, 4.0, 0.0])), np.eye(3) * 1e-4)
     values = gtsam.Values()
-    values.insert(X(1), _random_pose(rng))
-    values.insert(M(1), _random_pose(rng))
-    A, b = factor.linearize(values).jacobian()  # columns: X(1) then M(1); b = -error
-    eps = 1e-6
-    for block, key in enumerate((X(1), M(1))):
-        for i in range(6):
-            step = np.zeros(6)
-            step[i] = eps
-            moved = gtsam.Values(values)
-            moved.update(key, values.atPose3(key).retract(step))
-            numeric = (factor.unwhitenedError(moved) - factor.unwhitenedError(values)) / eps
-            np.testing.assert_allclose(A[:, 6 * block + i], numeric, atol=1e-4)
-    np.testing.assert_allclose(-b, factor.unwhitenedError(values), atol=1e-12)
+    values.insert(M(0), gtsam.Pose3())
+    values.insert(X(1), gtsam.Pose3(gtsam.Rot3(), np.array([3.01, 4.0, 0.0])))
+    assert factor.error(values) == pytest.approx(0.5, rel=1e-3)  # 0.5 * whitened^2
+    values.update(X(1), gtsam.Pose3(gtsam.Rot3.Rx(np.radians(1.0)), np.array([3.0, 4.0, 0.0])))
+    assert factor.error(values) < 1e-3
 
 
-def test_frames_chain_pin_the_first_and_refuse_time_going_backwards() -> None:
+def test_frames_begin_at_keyframes_and_refuse_time_going_backwards() -> None:
     frames = MapFrame(PARAMS)
-    factors, values = frames.factors_for(3, 1 * SECOND, np.zeros(3), np.eye(3) * 1e-4, None)
-    assert values.exists(M(3)) and len(factors) == 2  # the prior and the anchor
+    cov = np.eye(3) * 1e-4
+    factors, values = frames.factors_for(3, 1 * SECOND, np.eye(4), cov, None, new_frame=False)
+    assert values.exists(M(3)) and len(factors) == 2  # the first state begins a frame: its prior, the anchor
     assert isinstance(factors[0], gtsam.PriorFactorPose3)
     frames.committed()
-    factors, values = frames.factors_for(4, 2 * SECOND, np.ones(3), np.eye(3) * 1e-4, gtsam.Pose3())
-    assert isinstance(factors[0], gtsam.BetweenFactorPose3) and frames.current == 4
+    factors, values = frames.factors_for(4, 2 * SECOND, np.eye(4), cov, gtsam.Pose3(), new_frame=False)
+    assert values.size() == 0 and len(factors) == 1 and frames.current == 3  # shares state 3's frame
+    assert factors[0].keys() == [M(3), X(4)]
+    frames.committed()
+    factors, values = frames.factors_for(5, 3 * SECOND, np.eye(4), cov, gtsam.Pose3(), new_frame=True)
+    assert isinstance(factors[0], gtsam.BetweenFactorPose3) and frames.current == 5
     frames.rollback()  # the smoother dropped that batch: state 3's frame is the newest again
     assert frames.current == 3
     with pytest.raises(FusionError, match="does not follow"):
-        frames.factors_for(5, 1 * SECOND, np.zeros(3), np.eye(3), gtsam.Pose3())
+        frames.factors_for(6, 1 * SECOND, np.eye(4), cov, gtsam.Pose3(), new_frame=True)
     frames.reset()
     assert frames.current is None
 
@@ -70,13 +67,13 @@ def test_a_tilted_map_is_placed_by_the_states_heights() -> None:
         # Level and at height 0 (gravity, the water level); nothing said about x and y.
         sigmas = np.array([1e-3, 1e-3, 1e-3, 1e3, 1e3, 0.005])
         graph.add(gtsam.PriorFactorPose3(X(k), gtsam.Pose3(), gtsam.noiseModel.Diagonal.Sigmas(sigmas)))
-        factors, new = frames.factors_for(k, (k + 1) * SECOND, p_map, np.eye(3) * 1e-4, previous)
+        factors, new = frames.factors_for(k, (k + 1) * SECOND, _pose(p_map), np.eye(3) * 1e-4, previous, k % 5 == 0)
         for factor in factors:
             graph.add(factor)
         values.insert(new)
         previous = gtsam.Pose3()
     result = gtsam.LevenbergMarquardtOptimizer(graph, values).optimize()
-    found_tilt = gtsam.Rot3.Logmap(result.atPose3(M(19)).rotation())[0]
+    found_tilt = gtsam.Rot3.Logmap(result.atPose3(M(15)).rotation())[0]
     assert found_tilt == pytest.approx(tilt, abs=0.2 * tilt)
     end = result.atPose3(X(19)).translation()
     assert abs(end[2]) < 0.01 and end[1] == pytest.approx(9.5, abs=0.01)
