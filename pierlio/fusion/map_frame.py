@@ -36,6 +36,7 @@ from gtsam.symbol_shorthand import M, X
 
 from pierlio.fusion.errors import FusionError
 from pierlio.fusion.noise import FloatArray, diagonal
+from pierlio.fusion.variable_chain import VariableChain
 
 _PINNED = 1e-3  # sigma (m, rad) of the first map frame's yaw and position: L and the map start together
 _FREE_ROTATION_RAD = 1.0  # the anchor's rotation sigma: the registration's orientation is not used
@@ -58,17 +59,12 @@ def anchor_factor(k: int, j: int, T_map_B: FloatArray, cov_t_B_m2: FloatArray) -
                                     gtsam.noiseModel.Gaussian.Covariance(cov))  # fmt: skip
 
 
-class MapFrame:
+class MapFrame(VariableChain):
     """Hands out, per state, its map frame variable, the walk from the previous one, and the anchor."""
 
     def __init__(self, params: MapFrameParams) -> None:
         self.params = params
-        self._last: tuple[int, int] | None = None  # (k, t_ns) of the newest map frame handed out
-        self._before_batch: list[tuple[int, int] | None] = []
-
-    @property
-    def current(self) -> int | None:
-        return None if self._last is None else self._last[0]
+        super().__init__()
 
     def factors_for(
         self,
@@ -83,8 +79,7 @@ class MapFrame:
         first state always does). ``previous`` is the current frame's estimate (None before the first)."""
         values = gtsam.Values()
         factors: list[gtsam.NonlinearFactor] = []
-        if not self._before_batch:
-            self._before_batch.append(self._last)
+        self._begin()
         p = self.params
         if self._last is None:
             values.insert(M(k), gtsam.Pose3())
@@ -102,14 +97,3 @@ class MapFrame:
             self._last = (k, t_ns)
         factors.append(anchor_factor(k, self._last[0], T_map_B, cov_t_B_m2))
         return factors, values
-
-    def committed(self) -> None:
-        self._before_batch.clear()
-
-    def rollback(self) -> None:
-        if self._before_batch:
-            self._last = self._before_batch.pop()
-
-    def reset(self) -> None:
-        self._last = None
-        self._before_batch.clear()

@@ -28,6 +28,7 @@ from gtsam.symbol_shorthand import W, X
 
 from pierlio.fusion.errors import FusionError
 from pierlio.fusion.noise import FloatArray
+from pierlio.fusion.variable_chain import VariableChain
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,18 +54,12 @@ def height_factor(k: int, j: int, sigma_m: float) -> gtsam.CustomFactor:
     return gtsam.CustomFactor(noise, [X(k), W(j)], _height_error)
 
 
-class WaterLevel:
+class WaterLevel(VariableChain):
     """Hands out, per new state, its level variable, the walk from the previous state's level, and the tie."""
 
     def __init__(self, params: LevelParams) -> None:
         self.params = params
-        self._last: tuple[int, int] | None = None  # (k, t_ns) of the newest level handed out
-        self._before_batch: list[tuple[int, int] | None] = []  # what _last was before the pending batch
-
-    @property
-    def current(self) -> int | None:
-        """The newest level's key index (its state's); None before the first state."""
-        return None if self._last is None else self._last[0]
+        super().__init__()
 
     def factors_for(
         self, k: int, t_ns: int, z_guess_m: float, level_guess_m: float | None
@@ -73,8 +68,7 @@ class WaterLevel:
         first level; ``level_guess_m`` (the previous level's estimate) seeds each later one."""
         values = gtsam.Values()
         factors: list[gtsam.NonlinearFactor] = []
-        if not self._before_batch:
-            self._before_batch.append(self._last)
+        self._begin()
         if self._last is None:
             values.insert(W(k), float(z_guess_m))
         else:
@@ -88,17 +82,3 @@ class WaterLevel:
         self._last = (k, t_ns)
         factors.append(height_factor(k, k, self.params.height_sigma_m))
         return factors, values
-
-    def committed(self) -> None:
-        """The smoother took the last batch: the levels handed out are variables now."""
-        self._before_batch.clear()
-
-    def rollback(self) -> None:
-        """The smoother dropped the last batch: the levels handed out in it never existed."""
-        if self._before_batch:
-            self._last = self._before_batch.pop()
-
-    def reset(self) -> None:
-        """Forget the chain (the smoother it lived in was restarted)."""
-        self._last = None
-        self._before_batch.clear()
