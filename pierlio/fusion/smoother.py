@@ -156,6 +156,11 @@ class Smoother:
                 raise FusionError(f"add_factor: a new value's key is already pending: {err}") from err
         self._new_factors.add(factor)
 
+    def add_factors(self, factors: list[gtsam.NonlinearFactor], new_values: gtsam.Values) -> None:
+        """Several factors and the values they introduce together (a helper chain's hand-out)."""
+        for i, factor in enumerate(factors):
+            self.add_factor(factor, new_values if i == 0 else None)
+
     # ---- GNSS ----
 
     def add_gnss(self, k: int, fix: GnssFix) -> g.Decision:

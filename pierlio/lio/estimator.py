@@ -183,19 +183,14 @@ class Estimator:
             rows += [(s.t_ns, s.T_L_B) for s in (self._smoother.state(k) for k in self._smoother.keyframes())]
             rows += self._chain.poses(self._state_pose)
         rows.sort(key=lambda r: r[0])
-        if not rows:
-            return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4))
-        return np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1] for r in rows])
+        return _stacked(rows)
 
     def frontend_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
         """(stamps ns (n,), T_map_B (n, 4, 4)) of every scan as the front end placed it in its own map: the
         registration where it was trusted, the IMU-predicted guess where not. The map starts in L and drifts
         from it, and the smoother places it (see the module docstring). Scoring both against the truth shows
         what the back end adds, or costs."""
-        if not self._frontend_poses:
-            return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4))
-        rows = self._frontend_poses
-        return np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1] for r in rows])
+        return _stacked(self._frontend_poses)
 
     def imu_rate_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
         """The optimized states carried through the IMU samples between them (the IMU-rate odometry)."""
@@ -389,20 +384,17 @@ class Estimator:
         if not self.config.map_anchor.enabled:
             return
         j = self._map_frame.current
-        previous = None if j is None else smoother.pose_value(M(j))
+        # The current frame's estimate seeds the next one: needed only where a frame begins (a keyframe).
+        previous = smoother.pose_value(M(j)) if keyframe and j is not None else None
         cov = self._lidar_cov(reg)[3:, 3:]
-        factors, values = self._map_frame.factors_for(k, t_ns, self._T_reg_last, cov, previous, keyframe)
-        for i, factor in enumerate(factors):
-            smoother.add_factor(factor, values if i == 0 else None)
+        smoother.add_factors(*self._map_frame.factors_for(k, t_ns, self._T_reg_last, cov, previous, keyframe))
 
     def _surface_prior(self, smoother: Smoother, k: int, t_ns: int, z_guess_m: float) -> None:
         if not self.config.surface.enabled:
             return
         j = self._level.current
         level = None if j is None else smoother.scalar(W(j))
-        factors, values = self._level.factors_for(k, t_ns, z_guess_m, level)
-        for i, factor in enumerate(factors):
-            smoother.add_factor(factor, values if i == 0 else None)
+        smoother.add_factors(*self._level.factors_for(k, t_ns, z_guess_m, level))
 
     def _tilt_prior(self, smoother: Smoother, k: int, t_ns: int) -> None:
         """The AHRS's up direction at state ``k`` (the sample nearest its time), when configured."""
@@ -585,6 +577,13 @@ class Estimator:
             degenerate=d.degenerate, min_eigenvalue=d.min_eigenvalue, condition_number=d.condition_number,
             gnss_used=0, gnss_rejected=0, gnss_reasons="", loop_closure="", processing_ms=ms,
         )  # fmt: skip
+
+
+def _stacked(rows: list[tuple[int, FloatArray]]) -> tuple[np.ndarray, np.ndarray]:
+    """(stamps ns (n,), poses (n, 4, 4)) of (stamp, pose) rows; empty arrays for none."""
+    if not rows:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4))
+    return np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1] for r in rows])
 
 
 def _nav(t_ns: int, T: FloatArray, v: FloatArray) -> NavState:
