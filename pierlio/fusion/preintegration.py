@@ -183,7 +183,7 @@ class ImuPreintegrator:
             return clean.accel
         t_s = (clean.t_ns - clean.t_ns[0]) / NS_PER_S
         alpha = np.gradient(clean.gyro, t_s, axis=0)
-        return clean.accel - np.cross(alpha, self._r_imu)
+        return np.asarray(clean.accel - np.cross(alpha, self._r_imu), dtype=np.float64)
 
 
 def _knots(

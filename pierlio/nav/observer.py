@@ -69,7 +69,7 @@ class DisturbanceObserver:
         self.rate_B_n_s = step / dt_s
         beta = 1.0 - math.exp(-2.0 * math.pi * self.params.mean_cutoff_hz * dt_s)
         self.mean_S_n = self.mean_S_n + beta * (rot2(theta_rad) @ self.estimate_B_n - self.mean_S_n)
-        return self.estimate_B_n
+        return np.asarray(self.estimate_B_n, dtype=np.float64)
 
     def compensation_B_n(self, theta_rad: float, along_u_S: FloatArray | None = None) -> FloatArray:
         """The force to add to the command (body frame): -gain times the estimate, bounded by ``max_force_n``.

@@ -111,7 +111,7 @@ def resolve_top_of_hour(toh_us: npt.NDArray[np.uint32], reference_ns: IntArray) 
     """
     half = NS_PER_HOUR // 2
     delta = toh_us.astype(np.int64) * 1000 - reference_ns % NS_PER_HOUR
-    return reference_ns + (delta + half) % NS_PER_HOUR - half
+    return np.asarray(reference_ns + (delta + half) % NS_PER_HOUR - half, dtype=np.int64)
 
 
 def rotation_rate(azimuth: npt.NDArray[np.uint16], dual: npt.NDArray[np.bool_]) -> FloatArray:
