@@ -13,7 +13,8 @@ Every state k has its own level h_k, tied to the previous state's by a random wa
 levels form a chain beside the states' chain, and an hour-long run follows the tide continuously. (Before,
 a level was shared by all the states of a 10 s span. Neither layout keeps iSAM2's update cost flat with a
 state per scan: on os_s9, 74 s, the mean update grew 2.1 -> 8.4 ms along the run with shared levels and
-3.1 -> 11.3 ms with the chain; what bounds it is fewer states, see lio/scan_chain.py.) With the walk's
+3.1 -> 11.3 ms with the chain; what bounds it is fewer states, see lio/scan_chain.py, and a factor that
+does not call back into Python, see ``height_factor``.) With the walk's
 millimetres per state the chain still averages the heights of the last tens of seconds (the level's
 variance from the walk, q^2 tau, meets that of the mean of tau * rate heights, sigma^2 / (tau rate)).
 """
@@ -27,7 +28,6 @@ import numpy as np
 from gtsam.symbol_shorthand import W, X
 
 from pierlio.fusion.errors import FusionError
-from pierlio.fusion.noise import FloatArray
 from pierlio.fusion.variable_chain import VariableChain
 
 
@@ -37,21 +37,23 @@ class LevelParams:
     walk_m_per_sqrt_s: float  # how fast the level may wander (tide, set-down)
 
 
-def _height_error(this: gtsam.CustomFactor, values: gtsam.Values, jacobians: list[FloatArray] | None) -> FloatArray:
-    key_x, key_w = this.keys()
-    pose = values.atPose3(key_x)
-    r = np.array([pose.translation()[2] - values.atDouble(key_w)])
-    if jacobians is not None:
-        # GTSAM's Pose3 retract moves the translation by R * dt: d z / d dt is R's third row.
-        jacobians[0] = np.concatenate([np.zeros(3), pose.rotation().matrix()[2, :]]).reshape(1, 6)
-        jacobians[1] = np.array([[-1.0]])
-    return r
+def height_factor(k: int, j: int, sigma_m: float, pose: gtsam.Pose3, level_m: float) -> gtsam.LinearContainerFactor:
+    """State ``k``'s height in L against level ``j``, r = z_L(X_k) - h_j, linearized at (``pose``, ``level_m``).
 
-
-def height_factor(k: int, j: int, sigma_m: float) -> gtsam.CustomFactor:
-    """State ``k``'s height in L against level ``j``."""
+    r is linear in the translation and the level; the Jacobian's only dependence on the state is the pose's
+    rotation (GTSAM's Pose3 retract moves the translation by R dt, so dz/d dt is R's third row), and a state
+    turns by little after it is added. Linear, the factor never calls back into Python: a CustomFactor is
+    handed a copy of iSAM2's whole Values at each linearization, and with one per state that copy made
+    iSAM2's update grow with the run (up30, 80 s: 1.2 -> 4.1 ms per update from the first to the last
+    quarter; linear: 1.0 -> 2.6, the rest from the loop closures; the same ATE)."""
+    r0 = float(pose.translation()[2]) - float(level_m)
+    J_x = np.concatenate([np.zeros(3), pose.rotation().matrix()[2, :]]).reshape(1, 6)
     noise = gtsam.noiseModel.Isotropic.Sigma(1, sigma_m)
-    return gtsam.CustomFactor(noise, [X(k), W(j)], _height_error)
+    linear = gtsam.JacobianFactor(X(k), J_x, W(j), np.array([[-1.0]]), np.array([-r0]), noise)
+    at = gtsam.Values()
+    at.insert(X(k), pose)
+    at.insert(W(j), float(level_m))
+    return gtsam.LinearContainerFactor(linear, at)
 
 
 class WaterLevel(VariableChain):
@@ -62,10 +64,12 @@ class WaterLevel(VariableChain):
         super().__init__()
 
     def factors_for(
-        self, k: int, t_ns: int, z_guess_m: float, level_guess_m: float | None
+        self, k: int, t_ns: int, pose_guess: gtsam.Pose3, level_guess_m: float | None
     ) -> tuple[list[gtsam.NonlinearFactor], gtsam.Values]:
-        """The factors and new values for state ``k`` at ``t_ns``. ``z_guess_m`` (the state's height) seeds the
-        first level; ``level_guess_m`` (the previous level's estimate) seeds each later one."""
+        """The factors and new values for state ``k`` at ``t_ns``. ``pose_guess`` (the state's initial value)
+        is where the height factor is linearized, and its height seeds the first level; ``level_guess_m``
+        (the previous level's estimate) seeds each later one."""
+        z_guess_m = float(pose_guess.translation()[2])
         values = gtsam.Values()
         factors: list[gtsam.NonlinearFactor] = []
         self._begin()
@@ -80,5 +84,5 @@ class WaterLevel(VariableChain):
             walk = gtsam.noiseModel.Isotropic.Sigma(1, self.params.walk_m_per_sqrt_s * float(np.sqrt(dt)))
             factors.append(gtsam.BetweenFactorDouble(W(k_prev), W(k), 0.0, walk))
         self._last = (k, t_ns)
-        factors.append(height_factor(k, k, self.params.height_sigma_m))
+        factors.append(height_factor(k, k, self.params.height_sigma_m, pose_guess, values.atDouble(W(k))))
         return factors, values

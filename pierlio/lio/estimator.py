@@ -360,7 +360,7 @@ class Estimator:
         smoother.add_keyframe(k, ref, pim, lidar_between=between)
         if healthy:
             self._map_anchor(smoother, k, ref, reg, keyframe)
-        self._surface_prior(smoother, k, ref, float(T_L_ref[2, 3]))
+        self._surface_prior(smoother, k, ref)
         self._tilt_prior(smoother, k, ref)
         self._k = k
         self._update(smoother)
@@ -389,12 +389,12 @@ class Estimator:
         cov = self._lidar_cov(reg)[3:, 3:]
         smoother.add_factors(*self._map_frame.factors_for(k, t_ns, self._T_reg_last, cov, previous, keyframe))
 
-    def _surface_prior(self, smoother: Smoother, k: int, t_ns: int, z_guess_m: float) -> None:
+    def _surface_prior(self, smoother: Smoother, k: int, t_ns: int) -> None:
         if not self.config.surface.enabled:
             return
         j = self._level.current
         level = None if j is None else smoother.scalar(W(j))
-        smoother.add_factors(*self._level.factors_for(k, t_ns, z_guess_m, level))
+        smoother.add_factors(*self._level.factors_for(k, t_ns, smoother.pose_value(X(k)), level))
 
     def _tilt_prior(self, smoother: Smoother, k: int, t_ns: int) -> None:
         """The AHRS's up direction at state ``k`` (the sample nearest its time), when configured."""

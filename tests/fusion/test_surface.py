@@ -1,5 +1,6 @@
 """The water level: estimated, not pinned to the start height; a chain (one level per state) that follows a
-slow tide; its factor's Jacobians; and the bookkeeping that rolls back with a failed smoother batch."""
+slow tide; its linearized factor against the exact residual; and the bookkeeping that rolls back with a
+failed smoother batch."""
 
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ def _heave_graph(
             graph.add(
                 gtsam.BetweenFactorPose3(X(k - 1), X(k), gtsam.Pose3(gtsam.Rot3(), [0, 0, z[k] - z[k - 1]]), step)
             )
-        factors, new = level.factors_for(k, int(t[k] * 1e9), 0.0, None if k == 0 else 0.0)
+        factors, new = level.factors_for(k, int(t[k] * 1e9), gtsam.Pose3(), None if k == 0 else 0.0)
         for f in factors:
             graph.add(f)
         values.insert(new)
@@ -64,42 +65,58 @@ def test_the_chain_follows_a_slow_tide() -> None:
     assert levels[-1] - levels[0] > 0.12  # it moved with the tide (0.18 m)
 
 
-def test_height_factor_jacobians_match_numerical_ones() -> None:
-    factor = height_factor(0, 0, 0.3)
-    pose = gtsam.Pose3(gtsam.Rot3.RzRyRx(0.3, -0.2, 1.1), np.array([1.0, -2.0, 0.4]))
+def _exact_error(pose: gtsam.Pose3, level_m: float, sigma_m: float) -> float:
+    return 0.5 * ((float(pose.translation()[2]) - level_m) / sigma_m) ** 2
+
+
+def test_the_linearized_height_factor_matches_the_exact_residual_near_its_linearization_point() -> None:
+    at_pose = gtsam.Pose3(gtsam.Rot3.RzRyRx(0.3, -0.2, 1.1), np.array([1.0, -2.0, 0.4]))
+    factor = height_factor(0, 0, 0.3, at_pose, 0.1)
+    assert set(factor.keys()) == {X(0), W(0)}
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        # What a state moves by once added: centimetres to half a metre, a degree or two, a level change.
+        xi = np.concatenate([rng.normal(0.0, 0.02, 3), rng.normal(0.0, 0.3, 3)])
+        values = gtsam.Values()
+        values.insert(X(0), at_pose.retract(xi))
+        level = 0.1 + float(rng.normal(0.0, 0.05))
+        values.insert(W(0), level)
+        exact = _exact_error(values.atPose3(X(0)), level, 0.3)
+        # The residual to within 2 cm (a fifteenth of its sigma), so the error to that share of its square root.
+        assert abs(np.sqrt(2 * factor.error(values)) - np.sqrt(2 * exact)) < 0.02 / 0.3
+    at = gtsam.Values()
+    at.insert(X(0), at_pose)
+    at.insert(W(0), 0.1)
+    assert factor.error(at) == pytest.approx(_exact_error(at_pose, 0.1, 0.3), abs=1e-12)
+
+
+def test_a_tilted_state_measures_its_height_in_l_not_along_its_own_axis() -> None:
+    tilted = gtsam.Pose3(gtsam.Rot3.Rx(0.5), np.array([0.0, 0.0, 0.0]))
+    factor = height_factor(0, 0, 0.3, tilted, 0.0)
     values = gtsam.Values()
-    values.insert(X(0), pose)
-    values.insert(W(0), 0.1)
-    linear = factor.linearize(values)
-    A = linear.jacobian()[0] * 0.3  # undo the whitening by 1/sigma
-    eps = 1e-6
-    numerical = np.zeros(7)
-    base = float(factor.unwhitenedError(values)[0])
-    for i in range(6):
-        xi = np.zeros(6)
-        xi[i] = eps
-        moved = gtsam.Values()
-        moved.insert(X(0), pose.retract(xi))
-        moved.insert(W(0), 0.1)
-        numerical[i] = (float(factor.unwhitenedError(moved)[0]) - base) / eps
-    numerical[6] = -1.0
-    np.testing.assert_allclose(A.ravel(), numerical, atol=1e-5)
-    assert abs(base - 0.3) < 1e-12
+    values.insert(X(0), tilted.retract(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.1])))  # 0.1 m along body z
+    values.insert(W(0), 0.0)
+    expected_dz = 0.1 * np.cos(0.5)
+    assert np.sqrt(2 * factor.error(values)) * 0.3 == pytest.approx(expected_dz, abs=1e-9)
+
+
+def _at_height(z_m: float) -> gtsam.Pose3:
+    return gtsam.Pose3(gtsam.Rot3(), np.array([0.0, 0.0, z_m]))
 
 
 def test_a_level_handed_out_in_a_failed_batch_is_forgotten() -> None:
     level = WaterLevel(LevelParams(height_sigma_m=0.3, walk_m_per_sqrt_s=0.002))
-    factors, values = level.factors_for(0, 0, 0.0, None)
+    factors, values = level.factors_for(0, 0, gtsam.Pose3(), None)
     assert level.current == 0 and values.exists(W(0)) and len(factors) == 1  # the first: only the height
     level.committed()
-    factors, values = level.factors_for(1, 100_000_000, 0.1, 0.0)
-    factors2, _ = level.factors_for(2, 200_000_000, 0.1, 0.0)  # two states in one batch
+    factors, values = level.factors_for(1, 100_000_000, _at_height(0.1), 0.0)
+    factors2, _ = level.factors_for(2, 200_000_000, _at_height(0.1), 0.0)  # two states in one batch
     assert level.current == 2 and values.exists(W(1)) and len(factors) == len(factors2) == 2  # walk and height
     level.rollback()
     assert level.current == 0  # both gone: the next walks from the last committed level
-    factors, values = level.factors_for(3, 300_000_000, 0.1, 0.0)
+    factors, values = level.factors_for(3, 300_000_000, _at_height(0.1), 0.0)
     assert level.current == 3 and values.exists(W(3)) and set(factors[0].keys()) == {W(0), W(3)}
     with pytest.raises(FusionError, match="not after"):
-        level.factors_for(3, 300_000_000, 0.1, 0.0)
+        level.factors_for(3, 300_000_000, _at_height(0.1), 0.0)
     level.reset()
     assert level.current is None
