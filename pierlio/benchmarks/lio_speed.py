@@ -1,12 +1,19 @@
 """Estimator speed against plain kiss-icp on the same bags
-(python -m pierlio.benchmarks.lio_speed [--config FILE] BAG...; FILE: estimator settings as ``pierlio run``
-takes them, GNSS always off).
+(python -m pierlio.benchmarks.lio_speed [--config FILE] [--repeat N] BAG...; FILE: estimator settings as
+``pierlio run`` takes them, GNSS always off; N runs of each, default 3).
 
 Both read the same sweeps through the same reader; the time compared is each pipeline's own processing
 (ours: IMU, deskew, registration, smoothing, loop closure; kiss-icp: its register_frame), and the real-time
 factor is the recording's duration over that time. Accuracy is reported beside it (first-pose ATE), so that a
-speed-up never hides a loss. Ours is also timed over its first and its last ``_EDGE`` tracked scans: a cost
-that grows with the run's length (the smoother's graph is not bounded yet) shows as their difference.
+speed-up never hides a loss.
+
+Each pipeline runs ``N`` times per bag, the two interleaved and in alternating order (ours, kiss-icp, kiss-icp,
+ours, ...), and each is timed by its fastest run. On this 2-core virtual machine the same run's time moved
+by up to 2x within minutes (CPU taken by its neighbours: /proc/stat's steal); one run of each, one after the
+other, gave ratios of 0.62 and 2.11 for the same code on os_s9. The fastest of several is the least disturbed.
+
+Ours is also timed over its first and its last ``_EDGE`` tracked scans: a cost that grows with the run's
+length (the smoother's graph is not bounded) shows as their difference.
 """
 
 from __future__ import annotations
@@ -18,12 +25,12 @@ from rich.console import Console
 from rich.table import Table
 
 from pierlio.benchmarks.ate import ate
-from pierlio.benchmarks.peers import run_kiss_icp
+from pierlio.benchmarks.peers import PeerResult, run_kiss_icp
 from pierlio.core.errors import ConfigError, PierlioError
 from pierlio.core.model import load_model
 from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.estimator import INIT_REASON
-from pierlio.lio.run import run_estimator
+from pierlio.lio.run import RunResult, run_estimator
 from pierlio.recordings.source import open_recording
 
 _EDGE = 100  # scans at each end of the run timed on their own
@@ -50,22 +57,48 @@ def _stage_table(rows: list[tuple[str, int, dict[str, float]]]) -> Table:
     return table
 
 
-def parse_args(argv: list[str]) -> tuple[EstimatorConfig, list[Path]]:
-    """(the estimator's settings, GNSS off; the bags) from ``[--config FILE] BAG...``."""
+_USAGE = "usage: python -m pierlio.benchmarks.lio_speed [--config FILE] [--repeat N] BAG [BAG ...]"
+
+
+def parse_args(argv: list[str]) -> tuple[EstimatorConfig, int, list[Path]]:
+    """(the estimator's settings, GNSS off; runs per bag; the bags) from ``[--config FILE] [--repeat N] BAG...``."""
     args = list(argv)
-    config = EstimatorConfig(use_gnss=False)
-    if args[:1] == ["--config"]:
+    config, repeat = EstimatorConfig(use_gnss=False), 3
+    while args[:1] in (["--config"], ["--repeat"]):
         if len(args) < 2:
-            raise ConfigError("--config needs a file")
-        config = load_model(EstimatorConfig, Path(args[1])).model_copy(update={"use_gnss": False})
+            raise ConfigError(f"{args[0]} needs a value; {_USAGE}")
+        if args[0] == "--config":
+            config = load_model(EstimatorConfig, Path(args[1])).model_copy(update={"use_gnss": False})
+        else:
+            try:
+                repeat = int(args[1])
+            except ValueError:
+                repeat = 0
+            if repeat < 1:
+                raise ConfigError(f"--repeat must be a whole number of runs, at least 1; got {args[1]!r}")
         args = args[2:]
-    if not args:
-        raise ConfigError("usage: python -m pierlio.benchmarks.lio_speed [--config FILE] BAG [BAG ...]")
-    return config, [Path(arg) for arg in args]
+    if not args or args[0].startswith("--"):
+        raise ConfigError(_USAGE)
+    return config, repeat, [Path(arg) for arg in args]
 
 
-def main(bags: list[Path], config: EstimatorConfig) -> None:
-    table = Table(title="estimator vs plain kiss-icp, same bags")
+def _fastest(bag: Path, config: EstimatorConfig, repeat: int) -> tuple[RunResult, PeerResult]:
+    """Ours and kiss-icp on ``bag``, ``repeat`` times each, interleaved in alternating order; the fastest run
+    of each."""
+    ours: list[RunResult] = []
+    peers: list[PeerResult] = []
+    for i in range(repeat):
+        for which in ("ours", "kiss") if i % 2 == 0 else ("kiss", "ours"):
+            with open_recording(bag) as rec:
+                if which == "ours":
+                    ours.append(run_estimator(rec, config))
+                else:
+                    peers.append(run_kiss_icp(rec))
+    return min(ours, key=lambda r: r.stats.processing_s), min(peers, key=lambda p: p.processing_s)
+
+
+def main(bags: list[Path], config: EstimatorConfig, repeat: int = 3) -> None:
+    table = Table(title=f"estimator vs plain kiss-icp, same bags (each the fastest of {repeat} interleaved runs)")
     for col in (
         "bag",
         "scans",
@@ -80,10 +113,7 @@ def main(bags: list[Path], config: EstimatorConfig) -> None:
         table.add_column(col)
     stage_rows: list[tuple[str, int, dict[str, float]]] = []
     for bag in bags:
-        with open_recording(bag) as rec:
-            ours = run_estimator(rec, config)
-        with open_recording(bag) as rec:
-            peer = run_kiss_icp(rec)
+        ours, peer = _fastest(bag, config, repeat)
         scans = max(ours.stats.scans, 1)
         stage_rows.append((bag.name, scans, dict(ours.stats.stage_s)))
         ours_ms, kiss_ms = 1e3 * ours.stats.processing_s / scans, 1e3 * peer.processing_s / max(len(peer.stamps_ns), 1)
@@ -101,7 +131,7 @@ def main(bags: list[Path], config: EstimatorConfig) -> None:
 
 if __name__ == "__main__":
     try:
-        settings, paths = parse_args(sys.argv[1:])
-        main(paths, settings)
+        settings, runs, paths = parse_args(sys.argv[1:])
+        main(paths, settings, runs)
     except PierlioError as err:  # the one error root, reported once at the boundary
         sys.exit(f"lio_speed: {err}")

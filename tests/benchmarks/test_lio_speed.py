@@ -37,15 +37,20 @@ def test_edge_times_of_an_empty_run_are_nan() -> None:
 
 
 def test_the_arguments_take_an_estimator_config_and_keep_gnss_off(tmp_path: Path) -> None:
-    config, bags = parse_args(["a", "b"])
-    assert bags == [Path("a"), Path("b")] and not config.use_gnss
+    config, repeat, bags = parse_args(["a", "b"])
+    assert bags == [Path("a"), Path("b")] and not config.use_gnss and repeat == 3
     settings = tmp_path / "est.yaml"
     settings.write_text("use_gnss: true\nfrontend:\n  frame_voxel_share: 0.5\n")
-    config, bags = parse_args(["--config", str(settings), "bag"])
+    config, repeat, bags = parse_args(["--config", str(settings), "bag"])
     assert bags == [Path("bag")] and config.frontend.frame_voxel_share == 0.5 and not config.use_gnss
+    config, repeat, bags = parse_args(["--repeat", "5", "--config", str(settings), "bag"])
+    assert repeat == 5 and config.frontend.frame_voxel_share == 0.5 and bags == [Path("bag")]
     settings.write_text("frontend:\n  frame_voxel_shar: 0.5\n")
     with pytest.raises(ConfigError, match="frame_voxel_shar"):
         parse_args(["--config", str(settings), "bag"])
-    for bad in ([], ["--config"], ["--config", str(settings)]):
+    for bad in ([], ["--config"], ["--config", str(settings)], ["--repeat"], ["--repeat", "bag"]):
         with pytest.raises(ConfigError):
             parse_args(bad)
+    for runs in ("0", "-2", "two", "1.5"):
+        with pytest.raises(ConfigError, match="--repeat"):
+            parse_args(["--repeat", runs, "bag"])
