@@ -56,6 +56,9 @@ class Smoother:
         self._committed = self._book.copy()
         self._enu_committed = False
         self._correction = False  # a loop or the alignment is pending: iterate more
+        # States read since the last update: the estimator reads the latest one at every scan, and each read
+        # is three iSAM2 back-substitutions. Their arrays are read-only, as they are shared.
+        self._states: dict[int, KeyframeState] = {}
 
     # ---- building the graph ----
 
@@ -253,6 +256,7 @@ class Smoother:
         if self._new_factors.size() == 0 and self._new_values.size() == 0:
             self._committed = self._book.copy()  # fixes may have been buffered for the alignment
             return
+        self._states.clear()
         try:
             self._isam.update(self._new_factors, self._new_values)
             if self._correction:
@@ -320,14 +324,16 @@ class Smoother:
 
     def state(self, k: int) -> KeyframeState:
         """The optimized state of keyframe ``k`` (as of the last ``update``)."""
+        cached = self._states.get(k)
+        if cached is not None:
+            return cached
         self._require_committed(k)
-        return KeyframeState(
-            k=k,
-            t_ns=self._committed.times_ns[k],
-            T_L_B=matrix(self._value_pose(X(k))),
-            v_L=self._value_vector(V(k)),
-            bias=ImuBias.from_gtsam(self._value_bias(B(k))),
-        )
+        T_L_B, v_L = matrix(self._value_pose(X(k))), self._value_vector(V(k))
+        T_L_B.flags.writeable = v_L.flags.writeable = False
+        state = KeyframeState(k=k, t_ns=self._committed.times_ns[k], T_L_B=T_L_B, v_L=v_L,
+                              bias=ImuBias.from_gtsam(self._value_bias(B(k))))  # fmt: skip
+        self._states[k] = state
+        return state
 
     def pose(self, k: int) -> FloatArray:
         """(4, 4) the optimized T_L_B of keyframe ``k`` alone (``state`` reads the velocity and bias too)."""

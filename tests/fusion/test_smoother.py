@@ -8,6 +8,7 @@ import gtsam
 import numpy as np
 import numpy.typing as npt
 import pytest
+from gtsam.symbol_shorthand import X
 from scipy.spatial.transform import Rotation
 
 from pierlio.drivers.types import FixQuality, GnssFix
@@ -175,6 +176,21 @@ def test_an_indeterminate_system_is_a_fusion_error_and_the_smoother_carries_on(r
         reference.update()
     np.testing.assert_allclose(sm.state(29).T_L_B, reference.state(29).T_L_B, atol=1e-4)
     np.testing.assert_allclose(sm.state(29).v_L, reference.state(29).v_L, atol=1e-4)
+
+
+def test_a_state_read_twice_is_the_same_until_the_next_update_changes_it(run: Run) -> None:
+    sm, _ = _start(run, 10)
+    first = sm.state(9)
+    assert sm.state(9) is first  # read again: not solved again
+    with pytest.raises(ValueError, match="read-only"):
+        first.T_L_B[0, 3] = 1.0  # shared: nobody may change it in place
+    # A strong pull on keyframe 9 moves it at the next update, and the state read then shows it.
+    moved = first.T_L_B.copy()
+    moved[:3, 3] += [0.5, 0.0, 0.0]
+    sm.add_factor(gtsam.PriorFactorPose3(X(9), gtsam.Pose3(moved), gtsam.noiseModel.Isotropic.Sigma(6, 1e-3)))
+    sm.update()
+    after = sm.state(9)
+    assert after is not first and after.T_L_B[0, 3] - first.T_L_B[0, 3] > 0.4
 
 
 def test_misuse_is_refused_with_a_message(run: Run) -> None:
