@@ -5,9 +5,9 @@ deskew the sweep to its last point, and register it against the local map starti
 Every ``state_interval_s`` (and at every keyframe and every untrusted registration) the scan becomes a
 smoother state, tied to the previous state by a CombinedImuFactor and by the LiDAR's relative pose between
 them (with the registration's own, degeneracy-aware covariance); the scans in between hang from the state
-before them (see scan_chain.py). GNSS fixes (when enabled) go to the smoother's gate at the nearer state;
-map keyframes feed loop closure. A scan whose registration is not trusted adds no LiDAR factor (the IMU
-bridges it), and the map is not updated with it.
+before them (see scan_chain.py). GNSS fixes (when enabled) go to the smoother's gate at the nearer state,
+once that is solved, in the next state's batch; map keyframes feed loop closure. A scan whose registration
+is not trusted adds no LiDAR factor (the IMU bridges it), and the map is not updated with it.
 
 The registration lives in its own frame (the map's): poses it returns drift with the map, the smoother's do
 not. The guess is the last registered pose moved by the IMU's predicted increment; the LiDAR factors are the
@@ -169,6 +169,15 @@ class Estimator:
         """Process what is still waiting for IMU samples (the end of a recording)."""
         while self._pending:
             self._process(self._pending.popleft())
+        if self._smoother is not None and self._gnss:
+            # The fixes after the last state wait for a state that will not come: offer them to the last one
+            # (those too far from it are refused for their time offset, and counted).
+            until = max(fix.stamp_ns for fix in self._gnss)
+            try:
+                self._feed_gnss(self._smoother, until, self._k)
+                self._update(self._smoother)
+            except PierlioError as err:
+                self.stats.scans_dropped["the last GNSS fixes: " + str(err)[:80]] += 1
 
     # ---- output ------------------------------------------------------------------------------------------
 
@@ -350,6 +359,10 @@ class Estimator:
             self._trim_imu(prev.t_ns)
             self.records.append(self._record(ref, self._k, reg, healthy, reason, (time.perf_counter() - tic) * 1e3))
             return
+        # The fixes nearer the latest state than this scan go to it now, in this state's batch: one iSAM2 update
+        # per state (a second one, for the fixes alone, doubled the smoother's time with GNSS on). Those
+        # nearer this scan wait until its state is solved, so a fix is gated against the state it is at.
+        used, rejected, reasons = self._feed_gnss(smoother, prev.t_ns + (ref - prev.t_ns) // 2, prev.k)
         pim = self._preint.preintegrate(imu.stamp_ns, imu.gyro_rad_s, imu.accel_m_s2, prev.t_ns, ref, prev.bias)
         k = self._k + 1
         between = None
@@ -365,7 +378,6 @@ class Estimator:
         self._k = k
         self._update(smoother)
         self._T_reg_state, self._chain_cov = self._T_reg_last, np.zeros((6, 6))
-        used, rejected, reasons = self._feed_gnss(smoother, ref, prev.k)
         loop = ""
         state = smoother.state(k)
         if keyframe:
@@ -466,34 +478,30 @@ class Estimator:
             return np.diag([1e-2] * 3 + [1e-1] * 3)
         return cov
 
-    def _feed_gnss(self, smoother: Smoother, ref: int, k_before: int) -> tuple[int, int, str]:
-        """Offer the fixes up to ``ref`` to the graph, each at the nearer of the latest state and the one
-        before it (``k_before``): a fix between two states is moved along the velocity by the least time."""
+    def _feed_gnss(self, smoother: Smoother, until_ns: int, k: int) -> tuple[int, int, str]:
+        """Offer the fixes up to ``until_ns`` to the graph at state ``k`` (already solved), each moved along
+        its velocity to the fix's time; the smoother's next update takes those it used."""
         used = rejected = 0
         reasons: Counter[str] = Counter()
-        t_before = smoother.state(k_before).t_ns if smoother.has(k_before) else None
-        while self._gnss and self._gnss[0].stamp_ns <= ref:
+        while self._gnss and self._gnss[0].stamp_ns <= until_ns:
             fix = self._gnss.popleft()
-            nearer_before = t_before is not None and fix.stamp_ns - t_before < ref - fix.stamp_ns
-            if self._less_precise_than_estimate(smoother, fix):
+            if self._less_precise_than_estimate(smoother, k, fix):
                 self.gnss_decisions.append((fix, False, "less precise than the estimate"))
                 rejected += 1
                 reasons["less precise than the estimate"] += 1
                 continue
-            decision = smoother.add_gnss(k_before if nearer_before else self._k, fix)
+            decision = smoother.add_gnss(k, fix)
             self.gnss_decisions.append((fix, decision.used, decision.reason))
             if decision.used:
                 used += 1
             else:
                 rejected += 1
                 reasons[decision.reason] += 1
-        if used or rejected:
-            self._update(smoother)
         self.stats.gnss_used += used
         self.stats.gnss_rejected.update(reasons)
-        return used, rejected, ";".join(f"{k}:{v}" for k, v in reasons.items())
+        return used, rejected, ";".join(f"{why}:{n}" for why, n in reasons.items())
 
-    def _less_precise_than_estimate(self, smoother: Smoother, fix: GnssFix) -> bool:
+    def _less_precise_than_estimate(self, smoother: Smoother, k: int, fix: GnssFix) -> bool:
         """Once GNSS has aligned L to ENU: is the fix's claimed sigma many times the estimate's own?"""
         enu_cov = smoother.T_ENU_L_covariance()
         if enu_cov is None or fix.quality == FixQuality.NO_FIX:
@@ -502,7 +510,7 @@ class Estimator:
         if cov is None:
             return False  # the smoother refuses it with its own reason
         fix_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(cov[:2, :2]))))
-        pose = smoother.pose_covariance(self._k)[3:, 3:]
+        pose = smoother.pose_covariance(k)[3:, 3:]
         est_var = float(np.max(np.linalg.eigvalsh(pose))) + float(np.max(np.linalg.eigvalsh(enu_cov[3:, 3:])))
         p = self.config.gnss
         est_sigma = max(float(np.sqrt(max(est_var, 0.0))), p.estimate_sigma_floor_m)

@@ -14,7 +14,7 @@ from pierlio.benchmarks.ate import AteResult, ate, interpolate_poses
 from pierlio.benchmarks.gnss_eval import count_rejections
 from pierlio.benchmarks.peers import run_kiss_icp
 from pierlio.drivers.t200 import T200Model
-from pierlio.drivers.types import ImuSample, OdometrySample, PointCloud
+from pierlio.drivers.types import GnssFix, ImuSample, OdometrySample, PointCloud
 from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.estimator import Estimator, Extrinsics
 from pierlio.lio.run import RunResult, extrinsics_from_recording, run_estimator, sim_extras
@@ -126,6 +126,7 @@ def test_gnss_under_the_deck_rejects_corrupted_fixes_and_does_no_harm(wavy_pier:
     with open_recording(wavy_pier) as rec:
         without = run_estimator(rec, EstimatorConfig(use_gnss=False))
     counts = count_rejections([(f, used) for f, used, _ in with_gnss.gnss_decisions], truth)
+    assert sorted(f.stamp_ns for f, _, _ in with_gnss.gnss_decisions) == sorted(truth)  # each one decided on
     assert counts.good_used > 20  # open water first: RTK fixes were used
     assert counts.corrupted > 5  # then under the deck: the receiver reported corrupted fixes
     assert counts.corrupted_rejected_share >= 0.95, counts
@@ -135,6 +136,35 @@ def test_gnss_under_the_deck_rejects_corrupted_fixes_and_does_no_harm(wavy_pier:
     e_on = ate(with_gnss.stamps_ns, with_gnss.T_L_B, with_gnss.truth_stamps_ns, with_gnss.truth_T, "se3")
     e_off = ate(without.stamps_ns, without.T_L_B, without.truth_stamps_ns, without.truth_T, "se3")
     assert e_on.rmse_m <= e_off.rmse_m + 0.01, (e_on, e_off)
+
+
+def test_fixes_after_the_last_state_are_decided_on_at_the_end(wavy_pier: Path) -> None:
+    # A fix waits for the state nearer to it to be solved; at the end no later state comes.
+    last_fix: GnssFix | None = None
+    with open_recording(wavy_pier) as rec:
+        estimator, t0_ns = Estimator(EstimatorConfig(use_gnss=True), extrinsics_from_recording(rec)), None
+        for item in rec.measurements({"scan", "imu", "gnss"}):
+            t0_ns = item.log_ns if t0_ns is None else t0_ns
+            if item.log_ns > t0_ns + 12 * SECOND:  # the first 12 s: open water, RTK
+                break
+            if isinstance(item.record, ImuSample):
+                estimator.add_imu(item.record)
+            elif isinstance(item.record, PointCloud):
+                estimator.add_scan(item.record)
+            elif isinstance(item.record, GnssFix):
+                estimator.add_gnss(item.record)
+                last_fix = item.record
+    assert last_fix is not None and estimator.initialized
+    t_last_scan = int(estimator.records[-1].t_s * 1e9)
+    near = dataclasses.replace(last_fix, stamp_ns=t_last_scan + 10_000_000)  # after the last state
+    far = dataclasses.replace(last_fix, stamp_ns=t_last_scan + 5 * SECOND)  # nowhere near any state
+    estimator.add_gnss(near)
+    estimator.add_gnss(far)
+    estimator.finish()
+    decided = {fix.stamp_ns: (used, why) for fix, used, why in estimator.gnss_decisions}
+    assert near.stamp_ns in decided and far.stamp_ns in decided, (len(decided), last_fix)
+    assert not decided[far.stamp_ns][0]  # 5 s from the state it would be moved to: refused, with its reason
+    assert not estimator._gnss  # nothing left waiting
 
 
 def test_gaps_duplicates_disorder_nan_and_a_moving_start(wavy_pier: Path) -> None:
