@@ -59,6 +59,11 @@ class Smoother:
         # States read since the last update: the estimator reads the latest one at every scan, and each read
         # is three iSAM2 back-substitutions. Their arrays are read-only, as they are shared.
         self._states: dict[int, KeyframeState] = {}
+        # T_ENU_L's marginal covariance, kept until GNSS or a correction changes what is known of it: under
+        # the deck no fix enters, T_ENU_L sinks deep into the Bayes tree, and its marginal took 4.9 ms per
+        # fix on the demo's 220 s bag (5.4 of its 34.7 s). States added since add next to nothing about it.
+        self._enu_cov: FloatArray | None = None
+        self._enu_touched = False  # the pending batch has a GNSS factor or the alignment
 
     # ---- building the graph ----
 
@@ -194,12 +199,14 @@ class Smoother:
             return self._buffer_for_alignment(item)
         if not self._enu_committed:  # aligned in the pending batch: no covariance to gate against yet
             self._new_factors.add(self._gnss_factor(item, robust_kernel=True))
+            self._enu_touched = True
             return g.Decision(True, g.ALIGNING)
         plain = self._gnss_factor(item, robust_kernel=False)
         distance = mahalanobis(plain, self._current([X(item.k), V(item.k), E]), self._joint)
         if distance > threshold(self.params.gnss.gate_probability, 3):
             return g.Decision(False, g.GATE, distance)
         self._new_factors.add(self._gnss_factor(item, robust_kernel=True))
+        self._enu_touched = True
         return g.Decision(True, g.ACCEPTED, distance)
 
     def _body_rate(self, k: int) -> tuple[FloatArray, float]:
@@ -243,7 +250,7 @@ class Smoother:
             self._new_factors.add(self._gnss_factor(b, robust_kernel=True))
         self._book.buffer = []
         self._book.has_enu = True
-        self._correction = True
+        self._correction = self._enu_touched = True
         return g.Decision(bool(inliers[-1]), g.ALIGNED if inliers[-1] else g.GATE)
 
     def _antenna_L(self, b: Buffered) -> FloatArray:
@@ -273,7 +280,9 @@ class Smoother:
         self._new_factors, self._new_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         self._committed = self._book.copy()
         self._enu_committed = self._book.has_enu
-        self._correction = False
+        if self._enu_touched or self._correction:
+            self._enu_cov = None
+        self._correction = self._enu_touched = False
 
     def _iterate(self) -> None:
         """More Gauss-Newton steps until the latest pose settles (a loop or the alignment moved everything)."""
@@ -294,7 +303,8 @@ class Smoother:
         theta = self._isam.getLinearizationPoint().extract(self._committed_keys) if self._committed_keys else None
         self._new_factors, self._new_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         self._book = self._committed.copy()
-        self._correction = False
+        self._correction = self._enu_touched = False
+        self._enu_cov = None
         self._isam = self._new_isam()
         if theta is not None:
             try:
@@ -350,8 +360,14 @@ class Smoother:
         return matrix(self._value_pose(E)) if self._enu_committed else None
 
     def T_ENU_L_covariance(self) -> FloatArray | None:
-        """6x6 marginal covariance of T_ENU_L (GTSAM tangent order), once aligned."""
-        return np.asarray(self._isam.marginalCovariance(E), dtype=np.float64) if self._enu_committed else None
+        """6x6 marginal covariance of T_ENU_L (GTSAM tangent order), once aligned: as of the last update that
+        added GNSS factors, the alignment or a loop closure (read-only)."""
+        if not self._enu_committed:
+            return None
+        if self._enu_cov is None:
+            self._enu_cov = np.asarray(self._isam.marginalCovariance(E), dtype=np.float64)
+            self._enu_cov.flags.writeable = False
+        return self._enu_cov
 
     @property
     def alignment_outliers(self) -> list[int]:

@@ -7,8 +7,10 @@ from __future__ import annotations
 import math
 from collections import Counter
 
+import gtsam
 import numpy as np
 import pytest
+from gtsam.symbol_shorthand import X
 from scipy.spatial.transform import Rotation
 
 from pierlio.drivers.types import FixQuality, GnssFix
@@ -174,3 +176,27 @@ def test_time_correlated_fixes_count_once_not_per_fix(run: Run) -> None:
     # Treated as 30 independent fixes the shared 0.5 m drags the estimate toward it; counted as the one
     # measurement they are, it moves the estimate far less (measured: 72 mm against 1 mm).
     assert np.abs(pull_c).max() < 0.5 * np.abs(pull_n).max(), (pull_c.max(), pull_n.max())
+
+
+def test_the_enu_covariance_is_kept_until_gnss_or_a_correction_changes_it(run: Run) -> None:
+    sm = estimate(run, gnss_params(), rtk).smoother  # its last keyframe's fixes are still pending
+    before = sm.T_ENU_L_covariance()
+    assert before is not None and sm.T_ENU_L_covariance() is before  # read twice: computed once
+    with pytest.raises(ValueError, match="read-only"):
+        before[0, 0] = 1.0
+    sm.update()  # the pending fixes enter: what is known of T_ENU_L changed
+    after = sm.T_ENU_L_covariance()
+    assert after is not None and after is not before
+    k = sm.latest
+    assert k is not None
+    T_k = sm.pose(k)
+    sm.add_factor(gtsam.PriorFactorPose3(X(k), gtsam.Pose3(T_k), gtsam.noiseModel.Isotropic.Sigma(6, 1.0)))
+    sm.update()  # nothing about T_ENU_L: kept
+    assert sm.T_ENU_L_covariance() is after
+    # A loop closure moves everything (here a consistent one, between the last two keyframes).
+    T_rel = np.linalg.inv(sm.pose(k - 1)) @ T_k
+    assert sm.add_loop(k - 1, k, T_rel, np.eye(6) * 1e-4).used
+    sm.update()
+    fresh = sm.T_ENU_L_covariance()
+    assert fresh is not None and fresh is not after
+    np.testing.assert_allclose(fresh, after, atol=1e-6)  # a consistent loop changed it by next to nothing
