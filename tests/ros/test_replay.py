@@ -88,9 +88,12 @@ def test_replay_delivers_every_message_in_order_on_time(bag: Path) -> None:
         command = [sys.executable, "-c", script, str(bag)]
         player = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
-            assert spin_until([node], lambda: len(arrivals) >= len(recorded), timeout_s=20.0)
+            # A deadline for the player to start (a fresh interpreter importing pierlio) and finish, not a
+            # timing check (that is below): on a clean clone's CI run, with this VM at half speed (21.7 min
+            # wall for 11.3 of CPU), 20 s was not enough once; alone the test takes 7 s.
+            assert spin_until([node], lambda: len(arrivals) >= len(recorded), timeout_s=60.0)
             node.spin_once(0.3)  # anything extra (truth, scenario) would arrive now
-            out, err = player.communicate(timeout=20)
+            out, err = player.communicate(timeout=60)
         finally:
             if player.poll() is None:
                 player.kill()
