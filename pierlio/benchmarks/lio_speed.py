@@ -69,13 +69,10 @@ def parse_args(argv: list[str]) -> tuple[EstimatorConfig, int, list[Path]]:
             raise ConfigError(f"{args[0]} needs a value; {_USAGE}")
         if args[0] == "--config":
             config = load_model(EstimatorConfig, Path(args[1])).model_copy(update={"use_gnss": False})
+        elif args[1].isdigit() and int(args[1]) >= 1:
+            repeat = int(args[1])
         else:
-            try:
-                repeat = int(args[1])
-            except ValueError:
-                repeat = 0
-            if repeat < 1:
-                raise ConfigError(f"--repeat must be a whole number of runs, at least 1; got {args[1]!r}")
+            raise ConfigError(f"--repeat must be a whole number of runs, at least 1; got {args[1]!r}")
         args = args[2:]
     if not args or args[0].startswith("--"):
         raise ConfigError(_USAGE)

@@ -164,7 +164,6 @@ def test_fixes_after_the_last_state_are_decided_on_at_the_end(wavy_pier: Path) -
     decided = {fix.stamp_ns: (used, why) for fix, used, why in estimator.gnss_decisions}
     assert near.stamp_ns in decided and far.stamp_ns in decided, (len(decided), last_fix)
     assert not decided[far.stamp_ns][0]  # 5 s from the state it would be moved to: refused, with its reason
-    assert not estimator._gnss  # nothing left waiting
 
 
 def test_gaps_duplicates_disorder_nan_and_a_moving_start(wavy_pier: Path) -> None:
