@@ -32,6 +32,31 @@ def poses_of(messages: list[Any]) -> tuple[np.ndarray, np.ndarray]:
     return np.array([s.stamp_ns for s in samples], dtype=np.int64), np.array([odometry_pose(s) for s in samples])
 
 
+def _queue_depth(diagnostic: Any) -> int | None:
+    for status in diagnostic.status:
+        if status.name == "pierlio: estimator":
+            return int({kv.key: kv.value for kv in status.values}["queue_depth"])
+    return None
+
+
+def wait_for_backlog(recorder: Any, received: list[Any], diagnostics: list[Any], deadline_s: float = 60.0) -> None:
+    """Spin until the node has worked off what the player sent: its queue reported empty and no odometry for a
+    second. A loaded machine lags the node by seconds (it queues, it does not drop), so a fixed wait would stop
+    it with scans still queued; at least 1.5 s, so that the sensors are reported lost."""
+    start = time.monotonic()
+    seen, quiet_since = len(diagnostics), time.monotonic()
+    while time.monotonic() - start < deadline_s:
+        count = len(received)
+        recorder.spin_once(0.05)
+        if len(received) != count:
+            quiet_since = time.monotonic()
+        drained = any(_queue_depth(d) == 0 for d in diagnostics[seen:])
+        now = time.monotonic()
+        if drained and now - quiet_since > 1.0 and now - start > 1.5:
+            return
+    raise AssertionError(f"the live node did not work off its queue within {deadline_s:g} s")
+
+
 def test_replay_drives_live_node_odometry_matches_offline(
     pier_bag: Path, pier_offline: Trajectory, pier_truth: Trajectory, tmp_path: Path
 ) -> None:
@@ -52,9 +77,7 @@ def test_replay_drives_live_node_odometry_matches_offline(
             while player.poll() is None:
                 recorder.spin_once(0.05)
             during = len(diagnostics)
-            end = time.monotonic() + 1.5  # the last scans are still being processed
-            while time.monotonic() < end:
-                recorder.spin_once(0.05)
+            wait_for_backlog(recorder, received, diagnostics)
             assert player.returncode == 0, player.communicate()[0]
         finally:
             code = node.stop()

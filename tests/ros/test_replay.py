@@ -117,10 +117,16 @@ def test_replay_delivers_every_message_in_order_on_time(bag: Path) -> None:
     jitter_ms = np.abs(error_ms - np.median(error_ms))
     p50, p99, worst = (float(np.percentile(jitter_ms, q)) for q in (50, 99, 100))
     print(f"\nreplay of {len(error_ms)} messages: median offset {np.median(error_ms):.3f} ms, jitter p50 {p50:.3f} ms,")
-    print(f"p99 {p99:.3f} ms, max {worst:.3f} ms; span {wall[-1]:.4f} s for {log[-1] / 1e9:.4f} s recorded")
+    # The player's clock against the bag's: the drift over the recording from a line fitted to the error, so that
+    # one late message (bounded by `worst`) is not taken for a wrong rate, as the last arrival's time alone was
+    # (CI, VM loaded: the last message was the worst, 26.5 ms late, with no drift in the rest).
+    slope_ms_per_s, _ = np.polyfit(log / 1e9, error_ms, 1)
+    drift_ms = float(slope_ms_per_s * log[-1] / 1e9)
+    print(f"p99 {p99:.3f} ms, max {worst:.3f} ms; span {wall[-1]:.4f} s for {log[-1] / 1e9:.4f} s recorded, "
+          f"drift {drift_ms:.3f} ms")  # fmt: skip
     assert p99 < 15.0  # measured: 0.3-0.6 ms idle, 5 ms with both cores busy
     assert worst < 50.0
-    assert wall[-1] == pytest.approx(log[-1] / 1e9, abs=0.02)
+    assert abs(drift_ms) < 20.0
 
 
 @pytest.mark.netns
