@@ -7,7 +7,8 @@ smoother state, tied to the previous state by a CombinedImuFactor and by the LiD
 them (with the registration's own, degeneracy-aware covariance); the scans in between hang from the state
 before them (see scan_chain.py). GNSS fixes (when enabled) go to the smoother's gate at the nearer state,
 once that is solved, in the next state's batch; map keyframes feed loop closure. A scan whose registration
-is not trusted adds no LiDAR factor (the IMU bridges it), and the map is not updated with it.
+is not trusted adds no LiDAR factor (the IMU bridges it), and the map takes the scan only where what it
+sees is unmapped, then at the IMU's pose, not at ICP's (``_sees_the_unmapped``).
 
 The registration lives in its own frame (the map's): poses it returns drift with the map, the smoother's do
 not. The guess is the last registered pose moved by the IMU's predicted increment; the LiDAR factors are the
@@ -339,11 +340,15 @@ class Estimator:
         T_L_ref = traj.pose_at(ref)
         increment = so3.inverse(traj.pose_at(max(self._t_scan_last, prev.t_ns))) @ T_L_ref
         guess = self._T_reg_last @ increment
-        reg = self._frontend.register(points, ref, guess)
+        reg = self._frontend.register(points, ref, guess, update_map=False)
+        healthy, reason = self._healthy(reg)
+        if healthy:
+            self._frontend.insert(reg)
+        elif self._sees_the_unmapped(reg):
+            self._frontend.insert(reg, guess)
         self._stage("registration", stage)
         for name, ms in reg.timing_ms.items():
             self.stats.stage_s["registration: " + name] += ms / 1e3
-        healthy, reason = self._healthy(reg)
         scan_period_ns = ref - self._t_scan_last
         if healthy:
             step = so3.inverse(self._T_reg_last) @ reg.T_L_B
@@ -470,6 +475,18 @@ class Estimator:
         if moved > h.max_correction_m:
             return False, f"correction {moved:.2f} m"
         return True, "ok"
+
+    def _sees_the_unmapped(self, reg: RegistrationResult) -> bool:
+        """An untrusted scan that overlaps the map too little (what it sees is new: the boat came out from
+        under the deck, or in) but did not pull the prediction far. It goes into the map at the IMU's pose:
+        kept out, every scan after it would see the same unmapped view and the IMU would carry the pose alone
+        from there on (a 300 s run drifted 900 m that way). ICP's pose, from the 2 % of the points the map
+        knew, is the one the estimator has just refused to trust. (Three 300 s runs drifting in under the
+        deck, ATE before -> after: 0.60 -> 2.11, 3.39 -> 0.44, 1.59 -> 2.20 m; all three slide along the
+        pier under the deck either way, see the issue's notes.)"""
+        h = self.config.health
+        return (not reg.first_scan and reg.inlier_share < h.min_inlier_share
+                and float(np.linalg.norm(reg.correction[3:])) <= h.max_correction_m)  # fmt: skip
 
     def _lidar_cov(self, reg: RegistrationResult) -> FloatArray:
         scale = self.config.health.lidar_sigma_scale

@@ -14,6 +14,7 @@ from kiss_icp.mapping import VoxelHashMap
 from scipy.spatial import cKDTree
 
 from pierlio.core.errors import ConfigError
+from pierlio.lio import so3
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -49,7 +50,7 @@ class LocalMap:
 
     def update(self, points_B: FloatArray, T_L_B: FloatArray) -> None:
         """Add a registered scan (points in B, placed at T_L_B) and drop voxels far from that pose."""
-        self.voxel_map.update(np.asarray(points_B, dtype=np.float64), np.asarray(T_L_B, dtype=np.float64))
+        self.voxel_map.update(np.asarray(points_B, dtype=np.float64), so3.orthonormalized(T_L_B))
         self._points = None
         self._updates_since_index += 1
 

@@ -10,7 +10,7 @@ Per scan (points already deskewed into B at the scan's reference instant):
    a Gauss-Newton point-to-plane refinement confined to the well-constrained directions, the degenerate
    horizontal translations left at ICP's answer, the other degenerate ones kept at the prediction
    (``degeneracy.degenerate_pose``);
-5. the map updated with the registered scan.
+5. the map updated with the registered scan, once the caller trusts it (``insert``).
 """
 
 from __future__ import annotations
@@ -106,6 +106,10 @@ class RegistrationResult:
     timing_ms: dict[str, float] = field(default_factory=dict)
     # (6, k) the directions the pose and the covariance treated as unconstrained (see degeneracy.acting)
     weak_directions: FloatArray = field(default_factory=lambda: np.zeros((6, 0)))
+    # What ``ScanToMap.insert`` needs: the scan as the map takes it (B), and ICP's own answer (before the
+    # refinement), whose deviation from the guess feeds the adaptive threshold.
+    map_points_B: FloatArray = field(default_factory=lambda: np.zeros((0, 3)), repr=False)
+    icp_T_L_B: FloatArray | None = field(default=None, repr=False)
 
     @property
     def information(self) -> FloatArray:
@@ -135,8 +139,13 @@ class ScanToMap:
         )
         self._threshold = AdaptiveThreshold(kiss)
 
-    def register(self, points_B: FloatArray, stamp_ns: int, T_L_B_guess: FloatArray) -> RegistrationResult:
-        """Register a deskewed scan (points in B at ``stamp_ns``) starting from the predicted pose."""
+    def register(
+        self, points_B: FloatArray, stamp_ns: int, T_L_B_guess: FloatArray, update_map: bool = True
+    ) -> RegistrationResult:
+        """Register a deskewed scan (points in B at ``stamp_ns``) starting from the predicted pose. With
+        ``update_map`` False the map and the threshold are left alone until the caller, having judged the
+        result, hands it to ``insert`` (a scan registered wrongly and still put in the map pollutes every
+        registration after it). The first scan of an empty map always goes in: it is the map."""
         timing: dict[str, float] = {}
         tic = time.perf_counter()
         points = np.asarray(points_B, dtype=np.float64).reshape(-1, 3)
@@ -144,23 +153,38 @@ class ScanToMap:
             points = points[np.isfinite(points).all(axis=1)]
         frame, source = self.voxelize(points)
         timing["voxelize"] = _ms(tic)
-        guess = np.asarray(T_L_B_guess, dtype=np.float64)
+        # A guess composed over many untrusted scans (the last guess times an IMU increment, each) drifts off
+        # orthogonal by enough for Sophus to abort the process (seen after 2.4 s without usable points).
+        guess = so3.orthonormalized(T_L_B_guess)
         if self.local_map.empty():
             return self._first(frame, source, stamp_ns, guess, timing)
         if source.shape[0] < _MIN_SOURCE_POINTS:
             raise NavError(f"scan at {stamp_ns} ns: {source.shape[0]} points after voxelization, too few to register")
         tic = time.perf_counter()
         sigma = float(self._threshold.get_threshold())
-        T = np.asarray(self._icp.align_points_to_map(source, self.local_map.voxel_map, guess, 3 * sigma, sigma))
-        self._threshold.update_model_deviation(so3.inverse(guess) @ T)
+        T_icp = np.asarray(self._icp.align_points_to_map(source, self.local_map.voxel_map, guess, 3 * sigma, sigma))
         timing["icp"] = _ms(tic)
         tic = time.perf_counter()
-        T, matches, report = self._constrain(source, T, guess, 3 * sigma)
+        T, matches, report = self._constrain(source, T_icp, guess, 3 * sigma)
         timing["information"] = _ms(tic)
+        result = self._result(stamp_ns, T, guess, matches, report, sigma, source.shape[0], timing, frame, T_icp)
+        if update_map:
+            self.insert(result)
+        return result
+
+    def insert(self, result: RegistrationResult, T_L_B: FloatArray | None = None) -> None:
+        """Put a registered scan into the map at its pose, and its ICP deviation into the adaptive threshold.
+        With ``T_L_B`` (a registration not trusted, placed by the IMU instead) the scan goes in at that pose
+        and the threshold learns nothing from an ICP answer that was not used."""
+        if result.first_scan:
+            return  # already there
+        if result.icp_T_L_B is None:
+            raise NavError(f"scan at {result.stamp_ns} ns: a registration without its map points cannot be inserted")
         tic = time.perf_counter()
-        self.local_map.update(frame, T)
-        timing["map_update"] = _ms(tic)
-        return self._result(stamp_ns, T, guess, matches, report, sigma, source.shape[0], timing)
+        if T_L_B is None:
+            self._threshold.update_model_deviation(so3.inverse(result.T_L_B_guess) @ result.icp_T_L_B)
+        self.local_map.update(result.map_points_B, result.T_L_B if T_L_B is None else T_L_B)
+        result.timing_ms["map_update"] = _ms(tic)
 
     def voxelize(self, points_B: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(the scan for the map at ``frame_voxel_share`` of a voxel, the scan at 1.5 voxels for ICP)."""
@@ -207,7 +231,7 @@ class ScanToMap:
 
     def _result(
         self, stamp_ns: int, T: FloatArray, guess: FloatArray, matches: PlaneMatches, report: dg.DegeneracyReport,
-        sigma: float, n_source: int, timing: dict[str, float],
+        sigma: float, n_source: int, timing: dict[str, float], frame: FloatArray, T_icp: FloatArray,
     ) -> RegistrationResult:  # fmt: skip
         inlier = np.abs(matches.residual_m) < 3 * self.params.degeneracy.planes.point_sigma_m
         share = float(np.sum(inlier)) / max(n_source, 1)
@@ -216,7 +240,7 @@ class ScanToMap:
         cov = dg.covariance(act, self.params.degeneracy)
         return RegistrationResult(
             stamp_ns, T, guess, len(matches), n_source, share, mean_residual, sigma, cov, report, timing_ms=timing,
-            weak_directions=act.degenerate_directions,
+            weak_directions=act.degenerate_directions, map_points_B=frame, icp_T_L_B=T_icp,
         )  # fmt: skip
 
 

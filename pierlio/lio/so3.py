@@ -178,6 +178,14 @@ def project_to_so3(R: FloatArray) -> FloatArray:
     return np.asarray(U @ D @ Vt, dtype=np.float64)
 
 
+def orthonormalized(T: FloatArray) -> FloatArray:
+    """A copy of the (4, 4) pose with its rotation projected onto SO(3): kiss-icp's Sophus aborts the whole
+    process on a rotation a few 1e-12 off orthogonal, which a pose composed over many products becomes."""
+    out = np.array(T, dtype=np.float64)
+    out[:3, :3] = project_to_so3(out[:3, :3])
+    return out
+
+
 def adjoint(T: FloatArray) -> FloatArray:
     """(6, 6) the adjoint of a pose in the gtsam Pose3 tangent order [rotation, translation]:
     T Exp(xi) = Exp(Ad(T) xi) T."""

@@ -104,13 +104,59 @@ def test_the_first_scan_starts_the_map_and_a_bare_scan_is_refused() -> None:
     first = reg.register(scan, 7, guess)
     assert np.isfinite(reg.local_map.points()).all() and len(reg.local_map) > 1000
     assert first.first_scan and first.stamp_ns == 7
-    np.testing.assert_array_equal(first.T_L_B, guess)
+    np.testing.assert_allclose(first.T_L_B, guess, atol=1e-12)  # the guess, its rotation re-projected on SO(3)
     assert np.all(first.information == 0.0) and first.degeneracy.degenerate_count == 6
     # Nothing seen: every direction at the weak floor, never a singular matrix.
     np.testing.assert_allclose(np.sqrt(np.diag(first.covariance)), params.degeneracy.max_sigma_m)
     assert not reg.local_map.empty()
     with pytest.raises(NavError, match="too few"):
         reg.register(scan[:10], 8, guess)
+
+
+def test_a_scan_goes_into_the_map_only_once_it_is_inserted() -> None:
+    """The estimator judges a registration before the map takes the scan: an untrusted one left in the map
+    pulled every later scan toward where it was wrongly put (a 300 s run, after 2.4 s with no usable points,
+    slid 1.4 m along the pier)."""
+    data = pier_run(0.3)
+    params = FrontendParams()
+    clouds = [crop(c, params.min_range_m, params.max_range_m) for c in data.sweeps[:3]]
+    refs = [reference_time_ns(c) for c in clouds]
+    scans = [deskew(c, data.T_B_lidar, None, r) for c, r in zip(clouds, refs, strict=True)]
+    held, eager = ScanToMap(params), ScanToMap(params)
+    for reg in (held, eager):
+        reg.register(scans[0], refs[0], data.truth_T(refs[0]))
+        reg.register(scans[1], refs[1], data.truth_T(refs[1]))
+    before, threshold = held.local_map.points().copy(), held._threshold.get_threshold()
+    offset = so3.exp_se3(np.array([0.0, 0.0, 0.02, 0.3, 0.0, 0.0]))  # a guess off by 0.3 m and a degree
+    result = held.register(scans[2], refs[2], data.truth_T(refs[2]) @ offset, update_map=False)
+    np.testing.assert_array_equal(held.local_map.points(), before)
+    assert held._threshold.get_threshold() == threshold
+    assert "map_update" not in result.timing_ms
+    held.insert(result)
+    eager_result = eager.register(scans[2], refs[2], data.truth_T(refs[2]) @ offset)
+    # The same as registering into the map at once (ICP's threaded sums differ in the last bits).
+    np.testing.assert_allclose(result.T_L_B, eager_result.T_L_B, atol=1e-9)
+    np.testing.assert_allclose(held.local_map.points(), eager.local_map.points(), atol=1e-9)
+    assert held._threshold.get_threshold() == pytest.approx(eager._threshold.get_threshold(), rel=1e-9)
+    assert held._threshold.get_threshold() != threshold
+    assert len(held.local_map) > len(before) and "map_update" in result.timing_ms
+
+
+def test_a_guess_slightly_off_orthogonal_is_registered_not_aborted_on() -> None:
+    """Sophus (inside kiss-icp) aborts the process on a rotation a few 1e-12 off orthogonal; a guess
+    composed over many untrusted scans drifts that far."""
+    data = pier_run(0.3)
+    params = FrontendParams()
+    reg = ScanToMap(params)
+    skewed = np.eye(4)
+    skewed[:3, :3] += np.array([[0.0, 5e-11, 0.0], [5e-11, 0.0, -3e-11], [0.0, -3e-11, 0.0]])
+    for cloud in data.sweeps[:2]:
+        c = crop(cloud, params.min_range_m, params.max_range_m)
+        ref = reference_time_ns(c)
+        result = reg.register(deskew(c, data.T_B_lidar, None, ref), ref, data.truth_T(ref) @ skewed)
+        R = result.T_L_B[:3, :3]
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-14)
+    reg.local_map.update(np.zeros((1, 3)), data.truth_T(ref) @ skewed)
 
 
 def test_the_plane_index_is_rebuilt_as_configured() -> None:
