@@ -61,7 +61,13 @@ class HealthParams(StrictModel):
     min_inlier_share: float = Field(0.3, ge=0.0, le=1.0)
     max_correction_m: float = Field(1.0, gt=0.0)  # registration moved the IMU prediction this far: suspicious
     max_speed_m_s: float = Field(5.0, gt=0.0)  # a small USV never goes this fast: the state has diverged
-    lidar_sigma_scale: float = Field(1.0, gt=0.0)
+    # The registration's covariance (from its point-to-plane matches, each point taken as independent) is
+    # overconfident: at the smoothed estimate of an under-pier run in 20 cm waves the LiDAR factors' whitened
+    # residuals had an RMS of 4.2 in pitch and 0.6-1.6 in the rest, and the graph paid for them with a 0.22 m
+    # slip along the pier (front end: 0.02). Its sigmas are scaled by this. First-pose ATE, GNSS off, mean
+    # over 11 bags (calm, waves, under the pier, mixed, pool): 0.062 m at 1, 0.047 at 2, 0.047 at 3 (worse in
+    # calm water), 0.051 at 4; on 6 bags not used to choose it, 0.50 -> 0.095 (worse on one, calm, by 9 mm).
+    lidar_sigma_scale: float = Field(2.0, gt=0.0)
 
 
 class GnssUseParams(StrictModel):
