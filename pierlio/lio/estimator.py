@@ -481,9 +481,8 @@ class Estimator:
         under the deck, or in) but did not pull the prediction far. It goes into the map at the IMU's pose:
         kept out, every scan after it would see the same unmapped view and the IMU would carry the pose alone
         from there on (a 300 s run drifted 900 m that way). ICP's pose, from the 2 % of the points the map
-        knew, is the one the estimator has just refused to trust. (Three 300 s runs drifting in under the
-        deck, ATE before -> after: 0.60 -> 2.11, 3.39 -> 0.44, 1.59 -> 2.20 m; all three slide along the
-        pier under the deck either way, see the issue's notes.)"""
+        knew, is the one the estimator has just refused to trust. (On three 300 s runs drifting in under the
+        deck this moved the ATE both ways, by metres: each slides along the pier there either way.)"""
         h = self.config.health
         return (not reg.first_scan and reg.inlier_share < h.min_inlier_share
                 and float(np.linalg.norm(reg.correction[3:])) <= h.max_correction_m)  # fmt: skip

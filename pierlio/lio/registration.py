@@ -139,6 +139,11 @@ class ScanToMap:
         )
         self._threshold = AdaptiveThreshold(kiss)
 
+    @property
+    def threshold_m(self) -> float:
+        """The adaptive threshold's sigma the next registration will use."""
+        return float(self._threshold.get_threshold())
+
     def register(
         self, points_B: FloatArray, stamp_ns: int, T_L_B_guess: FloatArray, update_map: bool = True
     ) -> RegistrationResult:
@@ -153,15 +158,13 @@ class ScanToMap:
             points = points[np.isfinite(points).all(axis=1)]
         frame, source = self.voxelize(points)
         timing["voxelize"] = _ms(tic)
-        # A guess composed over many untrusted scans (the last guess times an IMU increment, each) drifts off
-        # orthogonal by enough for Sophus to abort the process (seen after 2.4 s without usable points).
-        guess = so3.orthonormalized(T_L_B_guess)
+        guess = so3.orthonormalized(T_L_B_guess)  # composed over many untrusted scans, it drifts off SO(3)
         if self.local_map.empty():
             return self._first(frame, source, stamp_ns, guess, timing)
         if source.shape[0] < _MIN_SOURCE_POINTS:
             raise NavError(f"scan at {stamp_ns} ns: {source.shape[0]} points after voxelization, too few to register")
         tic = time.perf_counter()
-        sigma = float(self._threshold.get_threshold())
+        sigma = self.threshold_m
         T_icp = np.asarray(self._icp.align_points_to_map(source, self.local_map.voxel_map, guess, 3 * sigma, sigma))
         timing["icp"] = _ms(tic)
         tic = time.perf_counter()
@@ -179,7 +182,7 @@ class ScanToMap:
         if result.first_scan:
             return  # already there
         if result.icp_T_L_B is None:
-            raise NavError(f"scan at {result.stamp_ns} ns: a registration without its map points cannot be inserted")
+            raise NavError(f"scan at {result.stamp_ns} ns: only a result of register() can be inserted")
         tic = time.perf_counter()
         if T_L_B is None:
             self._threshold.update_model_deviation(so3.inverse(result.T_L_B_guess) @ result.icp_T_L_B)
@@ -223,7 +226,7 @@ class ScanToMap:
         timing["map_update"] = _ms(tic)
         p = self.params.degeneracy
         report = dg.analyse(PlaneMatches.none(source.shape[0]), p)
-        sigma = float(self._threshold.get_threshold())
+        sigma = self.threshold_m
         return RegistrationResult(
             stamp_ns, guess, guess, 0, source.shape[0], 0.0, float("nan"), sigma, dg.covariance(report, p), report,
             first_scan=True, timing_ms=timing,

@@ -114,9 +114,9 @@ def test_the_first_scan_starts_the_map_and_a_bare_scan_is_refused() -> None:
 
 
 def test_a_scan_goes_into_the_map_only_once_it_is_inserted() -> None:
-    """The estimator judges a registration before the map takes the scan: an untrusted one left in the map
-    pulled every later scan toward where it was wrongly put (a 300 s run, after 2.4 s with no usable points,
-    slid 1.4 m along the pier)."""
+    """The estimator judges a registration before the map takes the scan, so that one it refuses (e.g. matched
+    by 2 % of its points) is not placed in the map at ICP's pose. Until ``insert`` the map and the adaptive
+    threshold are untouched; after it, they are as if the scan had gone in at once."""
     data = pier_run(0.3)
     params = FrontendParams()
     clouds = [crop(c, params.min_range_m, params.max_range_m) for c in data.sweeps[:3]]
@@ -126,19 +126,19 @@ def test_a_scan_goes_into_the_map_only_once_it_is_inserted() -> None:
     for reg in (held, eager):
         reg.register(scans[0], refs[0], data.truth_T(refs[0]))
         reg.register(scans[1], refs[1], data.truth_T(refs[1]))
-    before, threshold = held.local_map.points().copy(), held._threshold.get_threshold()
+    before, threshold = held.local_map.points().copy(), held.threshold_m
     offset = so3.exp_se3(np.array([0.0, 0.0, 0.02, 0.3, 0.0, 0.0]))  # a guess off by 0.3 m and a degree
     result = held.register(scans[2], refs[2], data.truth_T(refs[2]) @ offset, update_map=False)
     np.testing.assert_array_equal(held.local_map.points(), before)
-    assert held._threshold.get_threshold() == threshold
+    assert held.threshold_m == threshold
     assert "map_update" not in result.timing_ms
     held.insert(result)
     eager_result = eager.register(scans[2], refs[2], data.truth_T(refs[2]) @ offset)
     # The same as registering into the map at once (ICP's threaded sums differ in the last bits).
     np.testing.assert_allclose(result.T_L_B, eager_result.T_L_B, atol=1e-9)
     np.testing.assert_allclose(held.local_map.points(), eager.local_map.points(), atol=1e-9)
-    assert held._threshold.get_threshold() == pytest.approx(eager._threshold.get_threshold(), rel=1e-9)
-    assert held._threshold.get_threshold() != threshold
+    assert held.threshold_m == pytest.approx(eager.threshold_m, rel=1e-9)
+    assert held.threshold_m != threshold
     assert len(held.local_map) > len(before) and "map_update" in result.timing_ms
 
 
