@@ -48,6 +48,7 @@ from pierlio.lio.scan_chain import AnchoredScan, ScanChain, compose_covariance
 
 FloatArray = np.ndarray
 INIT_REASON = "initialization"  # the reason of the records of the scans the initialization registered
+GNSS_BATCH_FAILED = "dropped with its state's failed smoother update"  # a fix the gate took, lost with its batch
 
 
 _AHRS_KEPT_NS = 10_000_000_000  # AHRS orientations kept behind the newest one
@@ -174,10 +175,12 @@ class Estimator:
             # The fixes after the last state wait for a state that will not come: offer them to the last one
             # (those too far from it are refused for their time offset, and counted).
             until = max(fix.stamp_ns for fix in self._gnss)
+            offered = len(self.gnss_decisions)
             try:
                 self._feed_gnss(self._smoother, until, self._k)
                 self._update(self._smoother)
             except PierlioError as err:
+                self._unuse_gnss(offered)
                 self.stats.scans_dropped["the last GNSS fixes: " + str(err)[:80]] += 1
 
     # ---- output ------------------------------------------------------------------------------------------
@@ -367,6 +370,7 @@ class Estimator:
         # The fixes nearer the latest state than this scan go to it now, in this state's batch: one iSAM2 update
         # per state (a second one, for the fixes alone, doubled the smoother's time with GNSS on). Those
         # nearer this scan wait until its state is solved, so a fix is gated against the state it is at.
+        offered = len(self.gnss_decisions)
         used, rejected, reasons = self._feed_gnss(smoother, prev.t_ns + (ref - prev.t_ns) // 2, prev.k)
         pim = self._preint.preintegrate(imu.stamp_ns, imu.gyro_rad_s, imu.accel_m_s2, prev.t_ns, ref, prev.bias)
         k = self._k + 1
@@ -381,7 +385,11 @@ class Estimator:
         self._surface_prior(smoother, k, ref)
         self._tilt_prior(smoother, k, ref)
         self._k = k
-        self._update(smoother)
+        try:
+            self._update(smoother)
+        except PierlioError:
+            self._unuse_gnss(offered)
+            raise
         self._T_reg_state, self._chain_cov = self._T_reg_last, np.zeros((6, 6))
         loop = ""
         state = smoother.state(k)
@@ -516,6 +524,16 @@ class Estimator:
         self.stats.gnss_used += used
         self.stats.gnss_rejected.update(reasons)
         return used, rejected, ";".join(f"{why}:{n}" for why, n in reasons.items())
+
+    def _unuse_gnss(self, offered: int) -> None:
+        """The fixes offered since decision ``offered`` went down with their failed batch: say so, in the
+        decisions and the counts, instead of calling them used."""
+        for i in range(offered, len(self.gnss_decisions)):
+            fix, used, _ = self.gnss_decisions[i]
+            if used:
+                self.gnss_decisions[i] = (fix, False, GNSS_BATCH_FAILED)
+                self.stats.gnss_used -= 1
+                self.stats.gnss_rejected[GNSS_BATCH_FAILED] += 1
 
     def _less_precise_than_estimate(self, smoother: Smoother, k: int, fix: GnssFix) -> bool:
         """Once GNSS has aligned L to ENU: is the fix's claimed sigma many times the estimate's own?"""

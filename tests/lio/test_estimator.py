@@ -371,3 +371,37 @@ def test_the_pose_published_at_each_scan_is_nearly_as_good_as_the_smoothed_one(w
     print(f"scan-rate pose ATE {live:.3f} m, smoothed {final:.3f} m")
     assert live <= 0.05, (live, final)
     assert live <= final + 0.02, (live, final)
+
+
+def test_fixes_lost_with_a_failed_smoother_update_are_not_counted_as_used(
+    wavy_pier: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A state's batch that iSAM2 cannot solve takes its GNSS factors with it: those fixes must be reported
+    as dropped (decision and counts), not as used. The failure is real: a NaN prior poisons one batch."""
+    import gtsam
+    from gtsam.symbol_shorthand import V
+
+    from pierlio.fusion.smoother import Smoother
+    from pierlio.lio.estimator import GNSS_BATCH_FAILED
+
+    update = Smoother.update
+    poisoned: list[int] = []
+
+    def poison_once(self: Smoother) -> None:
+        # The first batch that carries GNSS factors (on this bag: the alignment's) gets a NaN velocity prior.
+        if not poisoned and self._enu_touched and self._book.last_k is not None:
+            k = self._book.last_k
+            noise = gtsam.noiseModel.Isotropic.Sigma(3, 0.1)
+            self._new_factors.add(gtsam.PriorFactorVector(V(k), np.full(3, np.nan), noise))
+            poisoned.append(k)
+        update(self)
+
+    monkeypatch.setattr(Smoother, "update", poison_once)
+    with open_recording(wavy_pier) as rec:
+        result = run_estimator(rec, EstimatorConfig(use_gnss=True))
+    assert poisoned and result.stats.smoother_errors >= 1
+    lost = [fix for fix, used, why in result.gnss_decisions if why == GNSS_BATCH_FAILED]
+    assert lost and not any(used for _, used, why in result.gnss_decisions if why == GNSS_BATCH_FAILED)
+    assert result.stats.gnss_used == sum(used for _, used, _ in result.gnss_decisions)
+    assert result.stats.gnss_rejected[GNSS_BATCH_FAILED] == len(lost)
+    assert len(result.stamps_ns) >= 0.9 * result.stats.scans  # the run went on past the failure
