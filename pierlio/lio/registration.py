@@ -57,7 +57,12 @@ class FrontendParams(StrictModel):
     frame_voxel_share: float = Field(0.2, gt=0.0, le=1.0)
     max_points_per_voxel: int = Field(20, ge=1, le=100)
     map_max_distance_m: float | None = Field(None, gt=0.0)  # None: max_range_m
-    max_iterations: int = Field(500, ge=1)
+    # kiss-icp's default is 500, for a constant-velocity guess. From the IMU's guess ICP converges in about 10
+    # (up30: 3.4 ms per scan converged, 3.0 ms capped at 10); capped at 40, the 17 evaluation bags gave the
+    # same ATE to 0.1 mm (up30: 95 % of scans identical, the worst 19 mm apart). What the cap bounds is a
+    # registration that slides along a degenerate direction instead of converging: under a pier deck after
+    # a LiDAR outage ICP took 45 ms per scan (over a hundred iterations, at 0.3-0.4 ms each) against 3 ms elsewhere.
+    max_iterations: int = Field(40, ge=1)
     convergence_criterion: float = Field(1e-4, gt=0.0)
     max_threads: int = Field(0, ge=0)  # 0: every core
     initial_threshold_m: float = Field(2.0, gt=0.0)

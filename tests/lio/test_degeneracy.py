@@ -92,7 +92,11 @@ def _wall_pair(
     Returns (truth, prediction, result, degenerate)."""
     rng = np.random.default_rng(1)
     degeneracy = dg.DegeneracyParams.model_validate({"degenerate_pose": along})
-    params = FrontendParams(voxel_size_m=0.5, refine=refine, degeneracy=degeneracy, frame_voxel_share=frame_share)
+    # kiss-icp's own iteration budget (500, not our 40): the slide along the bare wall these tests compare
+    # against runs on for more than 40 iterations (it stops 0.16 m along at 40, 0.2+ at 500).
+    params = FrontendParams(
+        voxel_size_m=0.5, refine=refine, degeneracy=degeneracy, frame_voxel_share=frame_share, max_iterations=500
+    )
     reg = ScanToMap(params)
     T0 = pose(0.0, 0.0, 0.0, 2.0, -1.0, 0.0)
     T1 = pose(0.8, 0.1, 0.05, 3.0, 0.0, 2.0)
