@@ -29,8 +29,7 @@ others (worst 0.015 -> 0.086 m): a trade for never losing the along-wall directi
 The covariance for a graph factor gives a degenerate direction exactly the weak floor information
 (sigma ``max_sigma_m``) and every other direction at least it, so the graph is never singular and never
 trusts the scan where its planes saw nothing (``keep_prior_along_degenerate``: off, the report is only
-reported). A degenerate heave, where the pose is the IMU's prediction, gets ``prediction_sigma_m`` instead
-(see the end). Eigenvalues, the condition number and the floor are taken in scaled coordinates
+reported). Eigenvalues, the condition number and the floor are taken in scaled coordinates
 u = [lever * omega, t] (metres; ``lever`` the matched points' median range).
 
 Along a degenerate horizontal translation (``degenerate_pose: registration``) the pose stays where
@@ -62,21 +61,6 @@ It is only for the registration's answer, and only along a wall (one horizontal 
 pinned): under ``degenerate_pose: prediction`` the pose along the wall is the IMU's, which must not come back
 as a measurement, and with both horizontal directions free (a floor, a deck, the first scan) ICP's answer is
 its guess.
-
-The same holds for heave. With the floor's 0.3 m there (0.6 m once the estimator scales it), the
-prediction came back as a measurement of height at every state, and a height error fed itself: on an open-sea
-run in JONSWAP waves the first 20 s see no horizontal surface, and the smoothed height ran 0.3 m down over
-the first 11 s and stayed there, through the map (0.31 m ATE, all of it height). The initialization's motion
-fit, which weighs each scan's position by this covariance, was fed the same unmeasured height. So a
-degenerate heave gets ``prediction_sigma_m`` (5 m): no information, short of a singular system. Not much
-more: the found direction leans from the true one by a fraction of a degree, and that share of the sigma comes
-into the neighbouring directions' marginals. The rotations kept at the prediction keep the floor: freeing
-them too (10 m in u) did as well on that run but cost under the pier (mixed 0.051 -> 0.081 m, up30 0.024 ->
-0.036). Measured on 17 simulated runs (first-pose ATE, GNSS off), floor -> 5 m: the JONSWAP run 0.313 ->
-0.037 m; six held-out runs 0.095 -> 0.049 m on average; the 11 runs the estimator was tuned on 0.047 -> 0.051,
-worse under the pier (a 20 cm wave run 0.112 -> 0.141, mixed 0.051 -> 0.063, up30 0.024 -> 0.033), better or
-equal elsewhere. Freeing heave in the graph's factors but not in the initialization's fit: 0.151 m on the
-JONSWAP run.
 """
 
 from __future__ import annotations
@@ -103,12 +87,9 @@ class DegeneracyParams(StrictModel):
     min_localizability_share: float = Field(0.01, ge=0.0, lt=1.0)  # ...and this share of all the matches
     # A horizontal translation needs fewer: see the module's docstring.
     min_localizability_horizontal: float = Field(1.0, ge=0.0)
-    max_sigma_m: float = Field(0.3, gt=0.0)  # the floor: the largest sigma of a registered direction (in u: m)
-    # A degenerate horizontal translation where the pose is ICP's answer (see the module's docstring).
+    max_sigma_m: float = Field(0.3, gt=0.0)  # the sigma of a degenerate direction (in u: metres)...
+    # ...except a horizontal translation where the pose is ICP's answer (see the module's docstring)
     max_sigma_horizontal_m: float = Field(0.03, gt=0.0)
-    # A degenerate direction where the pose is the IMU's prediction: no information, short of a singular
-    # system (see the module's docstring).
-    prediction_sigma_m: float = Field(5.0, gt=0.0)
     keep_prior_along_degenerate: bool = True  # act on the report (see the module's docstring)
     # Along a degenerate horizontal translation the pose is point-to-point ICP's answer, or the IMU's
     # prediction; along every other degenerate direction it is the prediction (see the module's docstring).
@@ -225,29 +206,24 @@ def _horizontal_translations(directions: FloatArray) -> npt.NDArray[np.bool_]:
 
 
 def covariance(report: DegeneracyReport, params: DegeneracyParams) -> FloatArray:
-    """(6, 6) the factor covariance in xi. A degenerate direction along which the pose is the IMU's prediction
-    (heave, rotations; a horizontal translation under ``degenerate_pose: prediction``) at ``prediction_sigma_m``:
-    no information, as the prediction must not come back as a measurement. The one free horizontal translation
-    along a wall, where the pose is ICP's answer, at ``max_sigma_horizontal_m``; both free (ICP's answer is
-    then its guess), at the floor ``max_sigma_m``. Every other eigenvalue (in u) raised to at least the floor."""
+    """(6, 6) the factor covariance in xi: degenerate directions at the floor information (the one free
+    horizontal translation along a wall, where the pose is ICP's answer, at ``max_sigma_horizontal_m``), every
+    other eigenvalue (in u) raised to at least the floor."""
     floor = 1.0 / params.max_sigma_m**2
     S = report.scaling()
+    H_u = report.information * S[:, None] * S[None, :]
     D = report.degenerate_directions  # block-pure, so the same unit vectors in u
     P = np.eye(6) - D @ D.T
+    floors = np.full(D.shape[1], floor)
     horizontal = np.zeros(6, dtype=bool)
     horizontal[3:] = _horizontal_translations(report.directions)
-    from_icp = horizontal if params.degenerate_pose == "registration" else np.zeros(6, dtype=bool)
-    predicted = np.zeros(6, dtype=bool)
-    predicted[3:] = ~from_icp[3:]
-    floors = np.where(predicted[report.degenerate_mask], 1.0 / params.prediction_sigma_m**2, floor)
     # ICP's answer is a measurement along a wall: one horizontal direction free, the other pinned. With both
     # free (a floor, a deck, nothing at all) ICP had nothing to slide against, and its answer is the guess.
-    if np.count_nonzero(from_icp & report.degenerate_mask) == 1:
-        floors[from_icp[report.degenerate_mask]] = 1.0 / params.max_sigma_horizontal_m**2
-    H_u = P @ (report.information * S[:, None] * S[None, :]) @ P
+    if params.degenerate_pose == "registration" and np.count_nonzero(horizontal & report.degenerate_mask) == 1:
+        floors[horizontal[report.degenerate_mask]] = 1.0 / params.max_sigma_horizontal_m**2
+    H_u = P @ H_u @ P + (D * floors[None, :]) @ D.T
     evals, V = np.linalg.eigh((H_u + H_u.T) / 2)
-    # The floor raises the constrained directions' weak eigenvalues only: the degenerate ones keep their own.
-    cov_u = P @ ((V / np.maximum(evals, floor)[None, :]) @ V.T) @ P + (D / floors[None, :]) @ D.T
+    cov_u = (V / np.maximum(evals, floor)[None, :]) @ V.T
     return np.asarray(cov_u * S[:, None] * S[None, :], dtype=np.float64)
 
 

@@ -61,24 +61,17 @@ def test_a_long_wall_and_floor_leave_the_along_wall_translation_free() -> None:
     assert report.min_eigenvalue > 0
     across_B = T[:3, :3].T @ np.array([0.0, 1.0, 0.0])
     # The free direction gets its capped sigma: ICP's answer along the wall (a horizontal translation) is
-    # worth a good point match's; where the pose keeps the IMU's prediction instead, no information at all,
+    # worth a good point match's; where the pose keeps the IMU's prediction instead, only the weak floor,
     # since the prediction must not come back as a measurement. The constrained directions stay at mm.
     for degenerate_pose, expected_m in (
         ("registration", PARAMS.max_sigma_horizontal_m),
-        ("prediction", PARAMS.prediction_sigma_m),
+        ("prediction", PARAMS.max_sigma_m),
     ):
         params = PARAMS.model_copy(update={"degenerate_pose": degenerate_pose})
         cov = dg.covariance(report, params)
         sigma_along = float(np.sqrt(weak[3:] @ cov[3:, 3:] @ weak[3:]))
         assert abs(sigma_along - expected_m) < 0.05 * expected_m, (degenerate_pose, sigma_along)
-        # Across the wall the information is the scan's own (the sigma with every other direction known).
-        across = np.concatenate([np.zeros(3), across_B])
-        assert float(1.0 / np.sqrt(across @ np.linalg.inv(cov) @ across)) < 0.01
-        if degenerate_pose == "registration":
-            # Its marginal sigma too. Not where the along-wall sigma is the prediction's metres: the found
-            # direction leans from the true along-wall one by a fraction of a degree (the normals' noise), and
-            # that share of the metres (2 cm here) comes into the across-wall marginal.
-            assert float(np.sqrt(across_B @ cov[3:, 3:] @ across_B)) < 0.01
+        assert float(np.sqrt(across_B @ cov[3:, 3:] @ across_B)) < 0.01
     assert PARAMS.max_sigma_horizontal_m < PARAMS.max_sigma_m / 5
 
 
@@ -207,10 +200,9 @@ def test_a_few_fenders_keep_the_along_wall_translation_but_not_the_heave() -> No
     along_z = np.abs(translation_axes[2]) > 0.9
     assert not degenerate_t[along_x].any()  # 3 >= the horizontal bar of 1
     assert degenerate_t[along_z].all()  # 3 < the general bar of 5
-    # The degenerate heave gets no information (the pose keeps the prediction there), not the horizontal sigma.
+    # The degenerate heave keeps the weak floor (the pose keeps the prediction there), not the horizontal sigma.
     cov = dg.covariance(report, params)
     z_B = np.array([0.0, 0.0, 1.0])
-    sigma_z = float(np.sqrt(z_B @ cov[3:, 3:] @ z_B))
-    assert abs(sigma_z - params.prediction_sigma_m) < 0.05 * params.prediction_sigma_m, sigma_z
+    assert abs(float(np.sqrt(z_B @ cov[3:, 3:] @ z_B)) - params.max_sigma_m) < 0.05 * params.max_sigma_m
     stricter = dg.analyse(_matches(normals, points), params.model_copy(update={"min_localizability_horizontal": 5.0}))
     assert stricter.degenerate_mask[3:][along_x].all()

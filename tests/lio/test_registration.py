@@ -106,10 +106,8 @@ def test_the_first_scan_starts_the_map_and_a_bare_scan_is_refused() -> None:
     assert first.first_scan and first.stamp_ns == 7
     np.testing.assert_allclose(first.T_L_B, guess, atol=1e-12)  # the guess, its rotation re-projected on SO(3)
     assert np.all(first.information == 0.0) and first.degeneracy.degenerate_count == 6
-    # Nothing seen, never a singular matrix: heave (the pose is the prediction there) at no information, the
-    # rotations and the two horizontal translations (ICP's answer there is its guess) at the weak floor.
-    floor, free = params.degeneracy.max_sigma_m, params.degeneracy.prediction_sigma_m
-    np.testing.assert_allclose(np.sqrt(np.diag(first.covariance)), [floor] * 5 + [free])
+    # Nothing seen: every direction at the weak floor, never a singular matrix.
+    np.testing.assert_allclose(np.sqrt(np.diag(first.covariance)), params.degeneracy.max_sigma_m)
     assert not reg.local_map.empty()
     with pytest.raises(NavError, match="too few"):
         reg.register(scan[:10], 8, guess)
