@@ -86,7 +86,12 @@ class SurfaceParams(StrictModel):
     deck or the quay, outweighs it by orders of magnitude."""
 
     enabled: bool = True
-    height_sigma_m: float = Field(0.3, gt=0.0)
+    # A wave's crest is half its height above the mean level: 0.15 m is the reach of a 30 cm wave. At 0.3 the
+    # prior let the height ramp away for the first seconds in open water (where heave is degenerate) and stay
+    # offset: on 26 simulated runs (first-pose ATE, GNSS off) the mean went 0.088 -> 0.062 m at 0.15, an open-sea
+    # run in 30 cm / 2.5 s waves from 60 deg 0.664 -> 0.057 and a JONSWAP one 0.313 -> 0.168; the worst loss
+    # was a 20 cm wave run under the pier, 0.112 -> 0.128.
+    height_sigma_m: float = Field(0.15, gt=0.0)
     # The level itself is estimated (see fusion/surface.py), one per state, wandering this fast.
     level_walk_m_per_sqrt_s: float = Field(0.005, gt=0.0)  # 0.3 m in an hour: tides
 
