@@ -178,9 +178,8 @@ class Estimator:
             offered = len(self.gnss_decisions)
             try:
                 self._feed_gnss(self._smoother, until, self._k)
-                self._update(self._smoother)
+                self._update(self._smoother, gnss_offered=offered)
             except PierlioError as err:
-                self._unuse_gnss(offered)
                 self.stats.scans_dropped["the last GNSS fixes: " + str(err)[:80]] += 1
 
     # ---- output ------------------------------------------------------------------------------------------
@@ -385,11 +384,7 @@ class Estimator:
         self._surface_prior(smoother, k, ref)
         self._tilt_prior(smoother, k, ref)
         self._k = k
-        try:
-            self._update(smoother)
-        except PierlioError:
-            self._unuse_gnss(offered)
-            raise
+        self._update(smoother, gnss_offered=offered)
         self._T_reg_state, self._chain_cov = self._T_reg_last, np.zeros((6, 6))
         loop = ""
         state = smoother.state(k)
@@ -456,13 +451,17 @@ class Estimator:
         self.stats.stage_s[name] += now - since
         return now
 
-    def _update(self, smoother: Smoother) -> None:
+    def _update(self, smoother: Smoother, gnss_offered: int | None = None) -> None:
+        """Solve the pending batch; if it fails, roll back what went with it (the level and map frame
+        chains, and the fixes decided on since decision ``gnss_offered``, which were in the batch)."""
         since = time.perf_counter()
         try:
             smoother.update()
         except PierlioError:
             self._level.rollback()
             self._map_frame.rollback()
+            if gnss_offered is not None:
+                self._unuse_gnss(gnss_offered)
             # The failed batch (and the state it added) is gone: continue from the last good state.
             self.stats.smoother_errors += 1
             latest = smoother.latest
