@@ -32,6 +32,7 @@ from pierlio.fusion.params import GnssParams
 ACCEPTED, ALIGNING, ALIGNED = "accepted", "aligning", "aligned"
 GATE, NO_FIX, QUALITY, SIGMA, NO_COVARIANCE = "gate", "no fix", "quality", "sigma too large", "no covariance"
 NOT_INITIALIZED, NAN, TIME_OFFSET = "not initialized", "NaN", "time offset"
+REACQUIRED = "outside the gate, but agrees with the fixes before it: the estimate drifted"
 
 
 @dataclass(frozen=True, slots=True)

@@ -152,6 +152,11 @@ class GnssParams(StrictModel):
     enu_yaw_sigma_rad: float = Field(3.0, gt=0.0)
     enu_position_sigma_m: float = Field(100.0, gt=0.0)
     datum: DatumConfig | None = None  # None: the first usable fix
+    # A lockout (fusion/reacquire.py): after this long of refused fixes of at least ``reacquire_min_quality``
+    # whose innovations agree with one another (within their covariances and ``align_slack_m``), those fixes
+    # are used, as it is the estimate that drifted. None: the gate alone decides.
+    reacquire_after_s: float | None = Field(3.0, gt=0.0)
+    reacquire_min_quality: QualityName = "rtk_fixed"
     # Each fix's weight in the graph is divided by (correlation time / fix interval), so that one
     # correlation time of fixes carries the information of one fix, not of all of them.
     correlation: CorrelationTimes = CorrelationTimes()
@@ -163,6 +168,10 @@ class GnssParams(StrictModel):
     @property
     def align_min_fix_quality(self) -> FixQuality:
         return _QUALITY[self.align_min_quality]
+
+    @property
+    def reacquire_min_fix_quality(self) -> FixQuality:
+        return _QUALITY[self.reacquire_min_quality]
 
     @model_validator(mode="after")
     def _alignment_is_stricter(self) -> GnssParams:

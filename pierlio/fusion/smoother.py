@@ -33,6 +33,7 @@ from pierlio.fusion.noise import (
 )
 from pierlio.fusion.params import FusionParams, InitialPriorSigmas
 from pierlio.fusion.preintegration import ImuBias, Preintegrated
+from pierlio.fusion.reacquire import Reacquisition, Refused
 from pierlio.fusion.records import Book, Buffered, KeyframeState
 
 E = gtsam.symbol("e", 0)
@@ -53,6 +54,9 @@ class Smoother:
         self._new_values = gtsam.Values()
         self._book = Book(datum=None if self.params.gnss.datum is None else self.params.gnss.datum.datum())
         self._last_fix_ns: int | None = None  # of the previous fix offered: the interval for the inflation
+        gp = self.params.gnss
+        self._reacquisition = Reacquisition(gp.reacquire_after_s, gp.reacquire_min_fix_quality, gp.align_slack_m,
+                                            gp.gate_probability)  # fmt: skip
         self._committed = self._book.copy()
         self._enu_committed = False
         self._correction = False  # a loop or the alignment is pending: iterate more
@@ -202,12 +206,19 @@ class Smoother:
             self._enu_touched = True
             return g.Decision(True, g.ALIGNING)
         plain = self._gnss_factor(item, robust_kernel=False)
-        distance = mahalanobis(plain, self._current([X(item.k), V(item.k), E]), self._joint)
-        if distance > threshold(self.params.gnss.gate_probability, 3):
-            return g.Decision(False, g.GATE, distance)
+        values = self._current([X(item.k), V(item.k), E])
+        distance = mahalanobis(plain, values, self._joint)
+        reason = g.ACCEPTED
+        if distance <= threshold(self.params.gnss.gate_probability, 3):
+            self._reacquisition.passed()
+        else:
+            refused = Refused(fix.stamp_ns, -np.asarray(plain.unwhitenedError(values)), item.meas.cov_ENU_m2)
+            if not self._reacquisition.refused(fix.quality, refused):
+                return g.Decision(False, g.GATE, distance)
+            reason = g.REACQUIRED
         self._new_factors.add(self._gnss_factor(item, robust_kernel=True))
         self._enu_touched = True
-        return g.Decision(True, g.ACCEPTED, distance)
+        return g.Decision(True, reason, distance)
 
     def _body_rate(self, k: int) -> tuple[FloatArray, float]:
         """The body rate over the interval ending at keyframe k, from the estimate, and how old it is at t_k
