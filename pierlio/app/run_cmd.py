@@ -90,7 +90,8 @@ def write_outputs(result: RunResult, cfg: EstimatorConfig, out: Path, alignment:
     summary: dict[str, Any] = {
         "duration_s": result.duration_s,
         "scans": stats.scans,
-        "states": len(result.stamps_ns),
+        "poses": len(result.stamps_ns),  # trajectory.tum's rows: one per scan placed on the trajectory
+        "states": stats.states,  # the smoother's (a state every state_interval_s, and every keyframe)
         "keyframes": stats.keyframes,
         "processing_s": stats.processing_s,
         "wall_s": result.wall_s,
@@ -153,8 +154,8 @@ def _print(summary: dict[str, Any], out: Path) -> None:
     table = Table(title="pierlio run")
     table.add_column("quantity")
     table.add_column("value", justify="right")
-    for key in ("duration_s", "scans", "states", "keyframes", "processing_s", "realtime_factor", "gnss_fixes_used",
-                "gnss_fixes_rejected", "loop_closures", "lidar_factors_rejected", "ate_rmse_m",
+    for key in ("duration_s", "scans", "poses", "states", "keyframes", "processing_s", "realtime_factor",
+                "gnss_fixes_used", "gnss_fixes_rejected", "loop_closures", "lidar_factors_rejected", "ate_rmse_m",
                 "end_error_percent", "frontend_ate_rmse_m", "ate_enu_no_alignment_m"):  # fmt: skip
         if key in summary:
             value = summary[key]

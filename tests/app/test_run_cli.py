@@ -36,7 +36,8 @@ def test_run_writes_every_output(short_bag: Path, tmp_path: Path) -> None:
     assert set(summary) >= SUMMARY_KEYS, SUMMARY_KEYS - set(summary)
     assert summary["ate_alignment"] == "first-pose" and summary["gnss_fixes_used"] == 0
     stamps, poses = read_tum(out / "trajectory.tum")
-    assert len(stamps) == summary["states"] and np.all(np.diff(stamps) > 0)
+    assert len(stamps) == summary["poses"] and np.all(np.diff(stamps) > 0)
+    assert 0 < summary["keyframes"] <= summary["states"] < summary["poses"] <= summary["scans"]
     imu_stamps, _ = read_tum(out / "trajectory_imu.tum")
     assert len(imu_stamps) > 10 * len(stamps)  # 200 Hz against 10 Hz
     # The front end's chain: one pose per scan it placed (initialization and tracking), in time order.
