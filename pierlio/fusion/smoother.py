@@ -37,6 +37,22 @@ from pierlio.fusion.reacquire import Reacquisition, Refused
 from pierlio.fusion.records import Book, Buffered, KeyframeState
 
 E = gtsam.symbol("e", 0)
+# Every kind of variable the graph holds (its key's character) and its tangent dimension: pose, velocity,
+# IMU bias, map frame, water level, T_ENU_L. iSAM2's relinearization thresholds are kept per kind, and it
+# must know every kind it meets.
+VARIABLE_DIMS = {"x": 6, "v": 3, "b": 6, "m": 6, "w": 1, "e": 6}
+
+
+def _check_kinds(values: gtsam.Values) -> None:
+    zeros, keys = values.zeroVectors(), values.keys()  # a gtsam KeyVector: Values is not iterable
+    for key in keys:
+        kind, dim = chr(gtsam.Symbol(key).chr()), zeros.at(key).shape[0]
+        if VARIABLE_DIMS.get(kind) != dim:
+            kinds = ", ".join(f"{k} ({d})" for k, d in VARIABLE_DIMS.items())
+            raise FusionError(f"a new variable {kind}{gtsam.Symbol(key).index()} of dimension {dim}: the graph "
+                              f"holds only these kinds (dimension): {kinds}")  # fmt: skip
+
+
 RelativePose = tuple[int, npt.ArrayLike, npt.ArrayLike]  # (k_from, T_from_to 4x4, cov6 rot-then-trans)
 PosePrior = tuple[npt.ArrayLike, npt.ArrayLike]  # (T_L_B 4x4, cov6 rot-then-trans)
 
@@ -162,6 +178,7 @@ class Smoother:
         """Any other factor (an AHRS attitude prior, a zero-velocity update...) with the values it introduces;
         the same failure handling applies at ``update``."""
         if new_values is not None:
+            _check_kinds(new_values)
             try:
                 self._new_values.insert(new_values)
             except (RuntimeError, ValueError) as err:
@@ -332,7 +349,14 @@ class Smoother:
     def _new_isam(self) -> gtsam.ISAM2:
         sp = self.params.smoother
         isam_params = gtsam.ISAM2Params()
-        isam_params.setRelinearizeThreshold(sp.relinearize_threshold)
+        per_kind = {kind: np.full(dim, sp.relinearize_threshold) for kind, dim in VARIABLE_DIMS.items()}
+        # GTSAM's bias tangent: accelerometer, then gyroscope.
+        per_kind["b"] = np.array([sp.relinearize_threshold_accel_bias_m_s2] * 3
+                                 + [sp.relinearize_threshold_gyro_bias_rad_s] * 3)  # fmt: skip
+        thresholds = gtsam.ISAM2ThresholdMap()
+        for kind, threshold in per_kind.items():
+            thresholds.insert((kind, threshold))  # a std::map: a second insert of a kind would not replace it
+        isam_params.setRelinearizeThreshold(thresholds)
         isam_params.relinearizeSkip = sp.relinearize_skip
         isam_params.setFactorization(sp.factorization.upper())
         isam_params.enablePartialRelinearizationCheck = sp.partial_relinearization_check

@@ -18,6 +18,8 @@ from pierlio.fusion.preintegration import ImuBias, ImuPreintegrator
 from pierlio.fusion.smoother import Smoother
 from tests.fusion.synthetic import Result, Run, estimate, make_run
 
+Isotropic = gtsam.noiseModel.Isotropic
+
 FloatArray = npt.NDArray[np.float64]
 
 
@@ -158,10 +160,10 @@ def test_an_indeterminate_system_is_a_fusion_error_and_the_smoother_carries_on(r
     before = sm.state(9).T_L_B
     _add(sm, pre, run, 10)
     # A pose constrained in position only: its rotation is free, the linear system singular.
-    stray, values = gtsam.symbol("q", 0), gtsam.Values()
+    stray, values = gtsam.symbol("m", 999), gtsam.Values()
     values.insert(stray, gtsam.Pose3())
     sm.add_factor(gtsam.GPSFactor(stray, [1.0, 2.0, 3.0], gtsam.noiseModel.Isotropic.Sigma(3, 0.1)), values)
-    with pytest.raises(FusionError, match=r"indeterminate near variable q0.*back at its last good state"):
+    with pytest.raises(FusionError, match=r"indeterminate near variable m999.*back at its last good state"):
         sm.update()
     # Back where it was: keyframe 10 went with the failed batch, 9 is untouched, and the run goes on.
     assert sm.keyframes() == list(range(10)) and sm.latest == 9
@@ -216,6 +218,15 @@ def test_misuse_is_refused_with_a_message(run: Run) -> None:
         sm.add_keyframe(2, int(kf[2]), p12, lidar_between=(1, np.eye(4), np.diag([1.0] * 5 + [0.0])))
     with pytest.raises(FusionError, match="not a rotation"):
         sm.add_keyframe(2, int(kf[2]), p12, lidar_prior=(np.diag([1.0, 1.0, 2.0, 1.0]), np.eye(6)))
+    # iSAM2 keeps a relinearization threshold per kind of variable and crashes on a kind it does not know.
+    stray = gtsam.Values()
+    stray.insert(gtsam.symbol("q", 0), gtsam.Pose3())
+    with pytest.raises(FusionError, match=r"a new variable q0 of dimension 6: the graph holds only"):
+        sm.add_factor(gtsam.PriorFactorPose3(gtsam.symbol("q", 0), gtsam.Pose3(), Isotropic.Sigma(6, 1.0)), stray)
+    level = gtsam.Values()
+    level.insert(gtsam.symbol("w", 99), np.zeros(2))  # a level is a scalar
+    with pytest.raises(FusionError, match=r"w99 of dimension 2"):
+        sm.add_factor(gtsam.PriorFactorVector(gtsam.symbol("w", 99), np.zeros(2), Isotropic.Sigma(2, 1.0)), level)
     sm.add_keyframe(2, int(kf[2]), p12)  # IMU only is fine
     with pytest.raises(FusionError, match="not been optimized yet"):
         sm.add_gnss(2, fix)
