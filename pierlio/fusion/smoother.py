@@ -354,8 +354,8 @@ class Smoother:
         per_kind["b"] = np.array([sp.relinearize_threshold_accel_bias_m_s2] * 3
                                  + [sp.relinearize_threshold_gyro_bias_rad_s] * 3)  # fmt: skip
         thresholds = gtsam.ISAM2ThresholdMap()
-        for kind, threshold in per_kind.items():
-            thresholds.insert((kind, threshold))  # a std::map: a second insert of a kind would not replace it
+        for kind, per_axis in per_kind.items():
+            thresholds.insert((kind, per_axis))  # a std::map: a second insert of a kind would not replace it
         isam_params.setRelinearizeThreshold(thresholds)
         isam_params.relinearizeSkip = sp.relinearize_skip
         isam_params.setFactorization(sp.factorization.upper())
