@@ -80,10 +80,11 @@ class SmootherParams(StrictModel):
     # linearization point lags, and ATE in waves and under the pier was unchanged (up30 0.036, os30 0.028).
     relinearize_threshold: float = Field(0.1, gt=0.0)
     # The biases in their own units: at 0.1 (10 mg, 5.7 deg/s, wider than the biases themselves) they were
-    # never relinearized, and on 30 simulated runs iSAM2 stopped short of the optimum: with a beam sea's
-    # accelerometer bias pinned near its truth the graph's total cost came out lower (30604 against 31269).
-    # At these, the mean first-pose ATE (GNSS off) went 0.062 -> 0.056 m (17 of 30 better; beam seas
-    # 0.135 -> 0.069 and 0.229 -> 0.190, up20 0.128 -> 0.098; worst f_os41 0.057 -> 0.071), at the same cost.
+    # never relinearized. At these, on 30 simulated runs, the mean first-pose ATE (GNSS off) went 0.062 ->
+    # 0.056 m (17 of 30 better; beam seas 0.135 -> 0.069 and 0.229 -> 0.190, up20 0.128 -> 0.098; worst
+    # f_os41 0.057 -> 0.071), at the same cost. Tighter (2 mg, 0.02 deg/s) was no better (0.061); so were
+    # 0.01 on the poses' rotations or the velocities. iSAM2 still stops well short of its graph's optimum (a
+    # batch Levenberg-Marquardt from its estimate cut the cost 4x), but that moves the positions by ~5 %.
     relinearize_threshold_accel_bias_m_s2: float = Field(0.005, gt=0.0)
     relinearize_threshold_gyro_bias_rad_s: float = Field(0.001, gt=0.0)
     relinearize_skip: int = Field(1, ge=1)

@@ -5,7 +5,7 @@ covariance is overconfident (registrations that claim more than they know, as be
 in beam seas), the estimate drifts past what it admits, every fix after that lands outside the gate,
 and GNSS is never used again: LIO-SAM's users report it as "GPS never used". On a simulated open-sea
 square in beam seas the gate refused every RTK fixed fix from 44 s to the end (the innovation's
-Mahalanobis distance growing from 4 to 10) and the ENU error grew to 0.37 m.
+Mahalanobis distance growing from 4 to 10): the ENU error was 0.197 m RMS and 0.37 m at worst.
 
 A lockout is told apart from a corrupted receiver by two things: only fixes of the configured quality
 (RTK fixed: integer ambiguities, centimetres) count as evidence, and their innovations (fix minus estimate)
@@ -22,11 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pierlio.core.timebase import NS_PER_S
 from pierlio.drivers.types import FixQuality
 from pierlio.fusion.gating import threshold
 from pierlio.fusion.noise import FloatArray
-
-_NS_PER_S = 1_000_000_000
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,6 +65,9 @@ class Reacquisition:
 
     def passed(self) -> None:
         """A fix passed the gate: the estimate and GNSS agree, no lockout."""
+        self._restart()
+
+    def _restart(self) -> None:
         self._run.clear()
         self._run_start_ns = None
 
@@ -74,11 +76,11 @@ class Reacquisition:
         if self.after_s is None:
             return False
         if quality < self.min_quality:
-            self.passed()  # less precise fixes are no evidence, and break the run
+            self._restart()  # less precise fixes are no evidence, and break the run
             return False
-        window_ns = round(self.after_s * _NS_PER_S)
+        window_ns = round(self.after_s * NS_PER_S)
         if self._run and fix.stamp_ns - self._run[-1].stamp_ns > window_ns // 2:
-            self.passed()  # a silence (no fix, or only screened-out ones) in between: start over
+            self._restart()  # a silence (no fix, or only screened-out ones) in between: start over
         if self._run_start_ns is None:
             self._run_start_ns = fix.stamp_ns
         self._run.append(fix)
