@@ -19,6 +19,13 @@ wander by tenths of a degree. A new frame begins at every keyframe, walking from
 off the map where the map has drifted; the states between keyframes share their keyframe's frame (a frame
 per state cost 13-15 % more time per scan through the wider Bayes tree, for the same accuracy).
 
+Consecutive anchors are not independent measurements: a scan-to-map error lasts as long as the view does.
+Each anchor's covariance is multiplied by (``correlation_time_s`` / time since the previous anchor), at least
+1, as GNSS fixes are (fusion/gnss.py correlation_inflation). Without it, in beam seas (a lone quay wall,
+0.25 m / 3 s waves) the anchors, off by 5-9 cm with the wave (6 x their claimed sigma), outweighed RTK
+fixes: 0.063 m ENU error, against 0.036 with a 0.8 s correlation time (30 runs GNSS off: mean ATE 0.056 ->
+0.052 m, 18 better; a calm quay run lost 0.23 m along the wall instead of 0.05 in its first 10 s).
+
 Measured (GNSS off; 18 calm quay runs / 12 held-out calm runs / 7 runs in waves or under the pier), mean
 ATE in m: without 0.085 / 0.122 / 0.029, with 0.053 / 0.084 / 0.031; held-out runs worse than kiss-icp: 5
 without, none with. With a frame per state and a faster walk (0.03 m, 1 mrad per sqrt s) it was worse
@@ -47,6 +54,7 @@ class MapFrameParams:
     tilt_sigma_rad: float  # how far the map may lean from L at the start
     walk_m_per_sqrt_s: float
     walk_rad_per_sqrt_s: float
+    correlation_time_s: float = 0.0  # how long a scan-to-map position error stays the same
 
 
 def anchor_factor(k: int, j: int, T_map_B: FloatArray, cov_t_B_m2: FloatArray) -> gtsam.BetweenFactorPose3:
@@ -65,6 +73,34 @@ class MapFrame(VariableChain):
     def __init__(self, params: MapFrameParams) -> None:
         self.params = params
         super().__init__()
+        self._anchored_ns: int | None = None  # the newest anchor's time
+        self._anchored_before_batch: list[int | None] = []
+
+    def _begin(self) -> None:
+        if not self._before_batch:
+            self._anchored_before_batch = [self._anchored_ns]
+        super()._begin()
+
+    def rollback(self) -> None:
+        if self._before_batch and self._anchored_before_batch:
+            self._anchored_ns = self._anchored_before_batch.pop()
+        super().rollback()
+
+    def committed(self) -> None:
+        self._anchored_before_batch.clear()
+        super().committed()
+
+    def reset(self) -> None:
+        self._anchored_ns = None
+        self._anchored_before_batch.clear()
+        super().reset()
+
+    def inflation(self, t_ns: int) -> float:
+        """The factor on an anchor's covariance at ``t_ns``: (correlation time / interval since the previous
+        anchor), at least 1, as for GNSS fixes (fusion/gnss.py correlation_inflation)."""
+        if self._anchored_ns is None or t_ns <= self._anchored_ns:
+            return 1.0
+        return max(1.0, self.params.correlation_time_s * 1e9 / (t_ns - self._anchored_ns))
 
     def factors_for(
         self,
@@ -95,5 +131,7 @@ class MapFrame(VariableChain):
             values.insert(M(k), previous)
             factors.append(gtsam.BetweenFactorPose3(M(k_prev), M(k), gtsam.Pose3(), diagonal(walk)))
             self._last = (k, t_ns)
-        factors.append(anchor_factor(k, self._last[0], T_map_B, cov_t_B_m2))
+        cov = np.asarray(cov_t_B_m2, dtype=np.float64) * self.inflation(t_ns)
+        factors.append(anchor_factor(k, self._last[0], T_map_B, cov))
+        self._anchored_ns = t_ns
         return factors, values

@@ -105,6 +105,11 @@ class MapAnchorParams(StrictModel):
     tilt_sigma_rad: float = Field(0.01, gt=0.0, le=0.5)
     walk_m_per_sqrt_s: float = Field(0.01, gt=0.0)
     walk_rad_per_sqrt_s: float = Field(0.0005, gt=0.0)
+    # Scan-to-map position errors 0.2 s apart are far from independent: on 8 simulated runs (calm quay, pool,
+    # under the pier, open sea in waves) the sum 1 + 2 sum(rho) of their autocorrelation at 0.2 s lags was
+    # 1.2-8.3 per axis (30 along one run's unconstrained height), median 4.2, so an anchor every 0.2 s
+    # carries about a quarter of what it claims. 0: each anchor independent.
+    correlation_time_s: float = Field(0.8, ge=0.0)
 
 
 class AhrsParams(StrictModel):

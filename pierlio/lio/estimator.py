@@ -139,7 +139,9 @@ class Estimator:
         sp = config.surface
         self._level = WaterLevel(LevelParams(sp.height_sigma_m, sp.level_walk_m_per_sqrt_s))
         ap = config.map_anchor
-        self._map_frame = MapFrame(MapFrameParams(ap.tilt_sigma_rad, ap.walk_m_per_sqrt_s, ap.walk_rad_per_sqrt_s))
+        self._map_frame = MapFrame(
+            MapFrameParams(ap.tilt_sigma_rad, ap.walk_m_per_sqrt_s, ap.walk_rad_per_sqrt_s, ap.correlation_time_s)
+        )
         self._ahrs: deque[tuple[int, tuple[float, float, float, float]]] = deque()  # (stamp, quat_wxyz)
         self._ahrs_last_ns: int | None = None  # the state time of the last AHRS factor
 

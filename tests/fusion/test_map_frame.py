@@ -77,3 +77,34 @@ def test_a_tilted_map_is_placed_by_the_states_heights() -> None:
     assert found_tilt == pytest.approx(tilt, abs=0.2 * tilt)
     end = result.atPose3(X(19)).translation()
     assert abs(end[2]) < 0.01 and end[1] == pytest.approx(9.5, abs=0.01)
+
+
+def _anchor_sigma_m(factors: list[gtsam.NonlinearFactor]) -> float:
+    """The anchor's (the last factor's) translation sigma along x, from its error at a 1 mm offset."""
+    anchor = factors[-1]
+    frame, state = anchor.keys()
+    values = gtsam.Values()
+    values.insert(frame, gtsam.Pose3())
+    values.insert(state, gtsam.Pose3(gtsam.Rot3(), np.array([1e-3, 0.0, 0.0])))
+    return float(1e-3 / np.sqrt(2.0 * anchor.error(values)))
+
+
+def test_anchors_closer_than_the_correlation_time_share_its_information() -> None:
+    """With a 0.8 s correlation time, anchors 0.2 s apart each get 4x the registration's variance, 1 s
+    apart their own; a dropped batch takes its anchor's time back with it."""
+    frames = MapFrame(MapFrameParams(0.01, 0.01, 5e-4, correlation_time_s=0.8))
+    cov, fifth = np.eye(3) * 1e-4, SECOND // 5
+    assert _anchor_sigma_m(frames.factors_for(0, SECOND, np.eye(4), cov, None, True)[0]) == pytest.approx(0.01)
+    frames.committed()
+    sigma = _anchor_sigma_m(frames.factors_for(1, SECOND + fifth, np.eye(4), cov, gtsam.Pose3(), False)[0])
+    assert sigma == pytest.approx(0.02)
+    frames.committed()
+    frames.factors_for(2, SECOND + 2 * fifth, np.eye(4), cov, gtsam.Pose3(), False)
+    frames.rollback()  # state 2's batch dropped: the next anchor is 0.4 s after state 1's, not 0.2 s
+    sigma = _anchor_sigma_m(frames.factors_for(2, SECOND + 3 * fifth, np.eye(4), cov, gtsam.Pose3(), False)[0])
+    assert sigma == pytest.approx(0.01 * np.sqrt(2.0))
+    frames.committed()
+    sigma = _anchor_sigma_m(frames.factors_for(3, 2 * SECOND + 3 * fifth, np.eye(4), cov, gtsam.Pose3(), False)[0])
+    assert sigma == pytest.approx(0.01)
+    frames.reset()
+    assert _anchor_sigma_m(frames.factors_for(9, 9 * SECOND, np.eye(4), cov, None, True)[0]) == pytest.approx(0.01)
