@@ -24,7 +24,7 @@ Each anchor's covariance is multiplied by (``correlation_time_s`` / time since t
 1, as GNSS fixes are (fusion/gnss.py correlation_inflation). Without it, in beam seas (a lone quay wall,
 0.25 m / 3 s waves) the anchors, off by 5-9 cm with the wave (6 x their claimed sigma), outweighed RTK
 fixes: 0.063 m ENU error, against 0.036 with a 0.8 s correlation time (30 runs GNSS off: mean ATE 0.056 ->
-0.052 m, 18 better; a calm quay run lost 0.23 m along the wall instead of 0.05 in its first 10 s).
+0.052 m, 18 better; a calm 40 s quay run lost 0.23 m along the wall in its first 10 s instead of 0.07).
 
 Measured (GNSS off; 18 calm quay runs / 12 held-out calm runs / 7 runs in waves or under the pier), mean
 ATE in m: without 0.085 / 0.122 / 0.029, with 0.053 / 0.084 / 0.031; held-out runs worse than kiss-icp: 5
