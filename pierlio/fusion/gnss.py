@@ -25,6 +25,7 @@ from scipy.spatial.transform import Rotation
 
 from pierlio.core.geodesy import Datum, geodetic_to_enu
 from pierlio.drivers.types import FixQuality, GnssFix
+from pierlio.fusion import noise
 from pierlio.fusion.noise import FloatArray, skew
 from pierlio.fusion.params import GnssParams
 
@@ -95,9 +96,7 @@ def correlation_inflation(params: GnssParams, quality: FixQuality, interval_s: f
     at least 1. Without it the chi-square-consistent but shared error of a run of fixes (a float solution's
     0.3 m for seconds at a deck's edge) is averaged as if independent, and pulls a LiDAR-degenerate
     estimate by all of it. The gate still judges each fix by its own covariance."""
-    if interval_s is None or not interval_s > 0.0:
-        return 1.0
-    return max(1.0, params.correlation.of(quality) / interval_s)
+    return noise.correlation_inflation(params.correlation.of(quality), interval_s)
 
 
 def measurement(fix: GnssFix, cov: FloatArray, datum: Datum) -> GnssMeasurement:

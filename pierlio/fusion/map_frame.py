@@ -42,7 +42,7 @@ import numpy as np
 from gtsam.symbol_shorthand import M, X
 
 from pierlio.fusion.errors import FusionError
-from pierlio.fusion.noise import FloatArray, diagonal
+from pierlio.fusion.noise import FloatArray, correlation_inflation, diagonal
 from pierlio.fusion.variable_chain import VariableChain
 
 _PINNED = 1e-3  # sigma (m, rad) of the first map frame's yaw and position: L and the map start together
@@ -74,33 +74,23 @@ class MapFrame(VariableChain):
         self.params = params
         super().__init__()
         self._anchored_ns: int | None = None  # the newest anchor's time
-        self._anchored_before_batch: list[int | None] = []
 
-    def _begin(self) -> None:
-        if not self._before_batch:
-            self._anchored_before_batch = [self._anchored_ns]
-        super()._begin()
+    def _snapshot(self) -> object:
+        return (super()._snapshot(), self._anchored_ns)
 
-    def rollback(self) -> None:
-        if self._before_batch and self._anchored_before_batch:
-            self._anchored_ns = self._anchored_before_batch.pop()
-        super().rollback()
-
-    def committed(self) -> None:
-        self._anchored_before_batch.clear()
-        super().committed()
+    def _restore(self, snapshot: object) -> None:
+        assert isinstance(snapshot, tuple)
+        last, self._anchored_ns = snapshot
+        super()._restore(last)
 
     def reset(self) -> None:
         self._anchored_ns = None
-        self._anchored_before_batch.clear()
         super().reset()
 
     def inflation(self, t_ns: int) -> float:
-        """The factor on an anchor's covariance at ``t_ns``: (correlation time / interval since the previous
-        anchor), at least 1, as for GNSS fixes (fusion/gnss.py correlation_inflation)."""
-        if self._anchored_ns is None or t_ns <= self._anchored_ns:
-            return 1.0
-        return max(1.0, self.params.correlation_time_s * 1e9 / (t_ns - self._anchored_ns))
+        """The factor on an anchor's covariance at ``t_ns`` (noise.correlation_inflation, as for GNSS fixes)."""
+        interval_s = None if self._anchored_ns is None else (t_ns - self._anchored_ns) / 1e9
+        return correlation_inflation(self.params.correlation_time_s, interval_s)
 
     def factors_for(
         self,

@@ -89,6 +89,16 @@ def robust(kernel: RobustKernel, base: gtsam.noiseModel.Base) -> gtsam.noiseMode
     return gtsam.noiseModel.Robust.Create(estimator, base)
 
 
+def correlation_inflation(correlation_time_s: float, interval_s: float | None) -> float:
+    """The factor on a measurement's covariance when measurements come closer together than their errors
+    decorrelate: (correlation time / interval since the previous one), at least 1, so that one correlation
+    time of them carries the information of one. 1 for the first (``interval_s`` None) or a non-positive
+    interval."""
+    if interval_s is None or not interval_s > 0.0:
+        return 1.0
+    return max(1.0, correlation_time_s / interval_s)
+
+
 def skew(v: FloatArray) -> FloatArray:
     """[v]x, the cross-product matrix: skew(a) @ b == cross(a, b)."""
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
