@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from pierlio.benchmarks.ate import interpolate_poses
+from pierlio.core.errors import PierlioError
 from pierlio.lio import estimator as lio_estimator
 from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.registration import RegistrationResult
@@ -55,11 +56,19 @@ def _effective_count(x: np.ndarray, lag: int, max_lag: int) -> float:
     return total
 
 
-def main(bags: list[str]) -> None:
+def main(bags: list[str]) -> int:
+    """Each bag's line; a bag that cannot be read, or has no truth, says so and the others still run."""
+    failed = 0
     for name in bags:
-        result, covs = _claimed_covariances(Path(name))
+        try:
+            result, covs = _claimed_covariances(Path(name))
+        except PierlioError as err:
+            print(f"anchor_correlation: {err}", file=sys.stderr)
+            failed += 1
+            continue
         if len(result.truth_stamps_ns) < 2:
-            print(f"{name}: no ground truth in the bag")
+            print(f"{name}: no ground truth in the bag", file=sys.stderr)
+            failed += 1
             continue
         t_ns, T = result.frontend_stamps_ns, result.frontend_T_map_B
         inside = (t_ns >= result.truth_stamps_ns[0]) & (t_ns <= result.truth_stamps_ns[-1])
@@ -79,9 +88,10 @@ def main(bags: list[str]) -> None:
         print(f"{Path(name).name}: fast error RMS {np.sqrt((fast**2).mean(0)).round(4)} m, claimed sigma median "
               f"{np.nanmedian(sigma, 0).round(4)} m, RMS(error / sigma) {ratio.round(2)}, "
               f"1 + 2 sum(rho) at {LAG_S} s {np.round(counts, 2)} (body x, y, z)")  # fmt: skip
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
     if len(sys.argv) < 2:
         sys.exit(__doc__)
-    main(sys.argv[1:])
+    sys.exit(main(sys.argv[1:]))
