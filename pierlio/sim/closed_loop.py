@@ -131,8 +131,10 @@ def controller_policy(
     start: StartFrame,
     control_rate_hz: float,
     observe: Callable[[ControlOutput], None] | None = None,
+    end_when_done: bool = True,
 ) -> Policy:
-    """Drive a mission controller from the true state; the run ends 2 s after the mission is done.
+    """Drive a mission controller from the true state; the run ends 2 s after the mission is done, or, with
+    ``end_when_done`` False, goes on with the controller holding the last waypoint (it steers to it once done).
 
     ``observe``, when given, sees every step's full output (for metrics such as saturation).
     """
@@ -146,7 +148,7 @@ def controller_policy(
         out = controller.step(stamp_ns, pose_S, vel_S, rates, dt)
         if observe is not None:
             observe(out)
-        if out.done:
+        if out.done and end_when_done:
             if not done_at:
                 done_at.append(stamp_ns)
             elif stamp_ns - done_at[0] > 2_000_000_000:

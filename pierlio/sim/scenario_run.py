@@ -58,22 +58,20 @@ def run_scenario(scenario: Scenario, config: BoatConfig, t200: T200Model) -> Sce
     )
     start = scenario.start
     start_frame = StartFrame.at_pose([start.x_m, start.y_m, scenario.start_yaw_rad])
-    policy = controller_policy(controller, start_frame, gains.control_rate_hz)
     fixed = scenario.duration_s is not None
+    # With a fixed duration the boat keeps station at the last waypoint instead of ending the run. (It used to
+    # get zero thrust from then on and drift with the waves: an open-sea square in 0.2 m / 2.5 s waves from
+    # -60 deg, seed 22, drifted 10.9 m in the 82 s after its mission ended, through the quay face, and the
+    # LiDAR of a 300 s run then saw the inside of the quay. Held, it stays within 0.15 m of the waypoint.)
+    policy = controller_policy(controller, start_frame, gains.control_rate_hz, end_when_done=not fixed)
     settings = RunSettings(
         duration_s=scenario.duration_s if scenario.duration_s is not None else scenario.timeout_s,
         control_rate_hz=gains.control_rate_hz,
         voltage_v=config.thrusters.voltage_v,
         keep_states=True,
     )
-    # With a fixed duration the boat keeps station at the last waypoint instead of ending the run.
-    run_policy = (lambda t, st, rates: _hold(policy(t, st, rates))) if fixed else policy
     state0 = dyn.initial_state(start.x_m, start.y_m, scenario.start_yaw_rad)
-    traj = simulate(model, run_policy, settings, state0, t200, lambda: controller.state.segment)
+    traj = simulate(model, policy, settings, state0, t200, lambda: controller.state.segment)
     assert traj.states is not None
     track = MotionTrack(traj.states, settings.physics_rate_hz, scenario.start_ns)
     return ScenarioRun(scenario, traj, track, field, controller.done)
-
-
-def _hold(forces: np.ndarray | None) -> np.ndarray:
-    return np.zeros(4) if forces is None else forces

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import functools
 
+import numpy as np
 import pytest
 
+from pierlio.app.simulate_cmd import resolve_scenario
 from pierlio.benchmarks.decay import run_decay
 from pierlio.benchmarks.table2 import CaseResult, run_case
 from pierlio.drivers.t200 import T200Model
 from pierlio.nav.mission import square
 from pierlio.sim.boat_config import BoatConfig, load_boat_config
+from pierlio.sim.scenario_run import run_scenario
 from pierlio.sim.table2 import CASES
 
 CONFIG = load_boat_config()
@@ -91,3 +94,21 @@ def test_every_table2_case_completes_the_square() -> None:
         assert r.completed, name
         assert r.corner_miss_max_m <= CONFIG.controller.circle_radius_m, name
     assert square().points().shape == (5, 2)
+
+
+@pytest.mark.parametrize(("seed", "heading_deg"), [(22, -60.0), (5, 150.0)])
+def test_a_fixed_duration_run_keeps_station_after_its_mission(seed: int, heading_deg: float) -> None:
+    """A run longer than its mission holds the last waypoint against the wave drift (it used to drift with the
+    thrusters off, 10.9 m in 82 s for the first case, through the quay face)."""
+    waves = {"waves.height_m": 0.2, "waves.period_s": 2.5, "waves.heading_deg": heading_deg}
+    scenario = resolve_scenario("open-sea-square", {"seed": seed, "duration_s": 90.0, **waves})
+    run = run_scenario(scenario, CONFIG, T200)
+    traj = run.trajectory
+    done = traj.segment >= len(scenario.mission_S_m)  # the start is the path's first point
+    held_s = (int(traj.time_ns[-1]) - int(traj.time_ns[done][0])) / 1e9
+    assert run.mission_done and 10 < held_s < 40  # done with time to spare
+    last_x = scenario.start.x_m + scenario.mission_S_m[-1][0]  # S is the start pose, heading along +x
+    last_y = scenario.start.y_m + scenario.mission_S_m[-1][1]
+    away = np.hypot(traj.pose_xy_psi[done, 0] - last_x, traj.pose_xy_psi[done, 1] - last_y)
+    assert float(away.max()) < 0.5, float(away.max())
+    assert traj.duration_s == pytest.approx(90.0, abs=0.1)  # and the run was not cut at the mission's end
