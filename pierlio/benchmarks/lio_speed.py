@@ -4,7 +4,9 @@
 
 Both read the same sweeps through the same reader; the time compared is each pipeline's own processing
 (ours: IMU, deskew, registration, smoothing, loop closure; kiss-icp: its register_frame), and the real-time
-factor is the recording's duration over that time. Accuracy is reported beside it (first-pose ATE), so that a
+factor is the recording's duration over that time, for both: kiss-icp's own factor says how fast this machine
+is at the time (its core is C++ and two-threaded; on this VM it took 4.6 ms/scan on os_s9 one day and 9.8
+on another). Accuracy is reported beside it (first-pose ATE), so that a
 speed-up never hides a loss.
 
 Each pipeline runs ``N`` times per bag, the two interleaved and in alternating order (ours, kiss-icp, kiss-icp,
@@ -104,6 +106,7 @@ def main(bags: list[Path], config: EstimatorConfig, repeat: int = 3) -> None:
         "ratio",
         f"ours first/last {_EDGE} ms",
         "ours x real time",
+        "kiss x real time",
         "ours ATE m",
         "kiss ATE m",
     ):
@@ -120,7 +123,8 @@ def main(bags: list[Path], config: EstimatorConfig, repeat: int = 3) -> None:
         table.add_row(
             bag.name, str(scans), f"{ours_ms:.1f}", f"{kiss_ms:.1f}", f"{ours_ms / kiss_ms:.2f}",
             f"{first_ms:.1f} / {last_ms:.1f}",
-            f"{ours.duration_s / ours.stats.processing_s:.1f}", f"{e_ours:.3f}", f"{e_kiss:.3f}",
+            f"{ours.duration_s / ours.stats.processing_s:.1f}", f"{peer.realtime_factor:.1f}", f"{e_ours:.3f}",
+            f"{e_kiss:.3f}",
         )  # fmt: skip
     Console(width=160).print(table)
     Console(width=160).print(_stage_table(stage_rows))

@@ -141,7 +141,7 @@ class Smoother(GnssSmoothing):
             self._isam.update(self._new_factors, self._new_values)
             if self._correction:
                 self._iterate()
-            self._check_finite()
+            latest = self._check_finite()
         except (RuntimeError, ValueError, IndexError, FusionError) as err:  # GTSAM's exceptions map to these
             dropped = self._new_factors.size()
             self._recover()
@@ -152,6 +152,8 @@ class Smoother(GnssSmoothing):
         self._committed_keys += list(self._new_values.keys())
         self._new_factors, self._new_values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         self._committed = self._book.copy()
+        if latest is not None:
+            self._cache_state(*latest)  # read once: the caller asks for the latest state next
         self._enu_committed = self._book.has_enu
         if self._enu_touched or self._correction:
             self._enu_cov = None
@@ -186,10 +188,15 @@ class Smoother(GnssSmoothing):
                 why = describe_gtsam_error(err)
                 raise FusionError(f"the smoother could not be rebuilt after a failure: {why}") from err
 
-    def _check_finite(self) -> None:
+    def _check_finite(self) -> tuple[int, FloatArray] | None:
+        """(k, T_L_B) of the latest keyframe, checked finite (None before the first)."""
         k = self._book.last_k
-        if k is not None and not np.all(np.isfinite(self._isam.calculateEstimatePose3(X(k)).matrix())):
+        if k is None:
+            return None
+        T_L_B = matrix(self._isam.calculateEstimatePose3(X(k)))
+        if not np.all(np.isfinite(T_L_B)):
             raise FusionError(f"the estimate of keyframe {k} is not finite")
+        return k, T_L_B
 
     # ---- reading the estimate ----
 
@@ -199,7 +206,10 @@ class Smoother(GnssSmoothing):
         if cached is not None:
             return cached
         self._require_committed(k)
-        T_L_B, v_L = matrix(self._value_pose(X(k))), self._value_vector(V(k))
+        return self._cache_state(k, matrix(self._value_pose(X(k))))
+
+    def _cache_state(self, k: int, T_L_B: FloatArray) -> KeyframeState:
+        v_L = self._value_vector(V(k))
         T_L_B.flags.writeable = v_L.flags.writeable = False
         state = KeyframeState(k=k, t_ns=self._committed.times_ns[k], T_L_B=T_L_B, v_L=v_L,
                               bias=ImuBias.from_gtsam(self._value_bias(B(k))))  # fmt: skip
