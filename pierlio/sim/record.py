@@ -22,6 +22,7 @@ import numpy as np
 from pierlio.drivers.t200 import T200Model
 from pierlio.recordings.writer import BagWriter
 from pierlio.sim.boat_config import BoatConfig
+from pierlio.sim.clearance import check_clearance
 from pierlio.sim.scenario import Scenario
 from pierlio.sim.scenario_run import ScenarioRun, run_scenario
 from pierlio.sim.sensors.lidar import Vlp16Sim
@@ -86,6 +87,7 @@ def record(
     run = run_scenario(scenario, config, t200)
     stats.wall_s["dynamics"] = time.perf_counter() - tic
     world = build_world(scenario)
+    check_clearance(world, run.trajectory, config.hull)  # before anything is written
     track = run.track
     stats.sim_duration_s = track.duration_s
     rng = np.random.default_rng(scenario.seed)

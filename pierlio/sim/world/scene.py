@@ -200,6 +200,12 @@ class World:
         query = o3d.core.Tensor.from_numpy(points.astype(np.float32))
         return np.asarray(self._scene.compute_distance(query).numpy(), dtype=np.float64)
 
+    def closest_part(self, point_W: FloatArray) -> str:
+        """The name of the part nearest to one point."""
+        query = o3d.core.Tensor.from_numpy(_points(np.reshape(point_W, (1, 3)), "point_W").astype(np.float32))
+        triangle = int(self._scene.compute_closest_points(query)["primitive_ids"].numpy()[0])
+        return self.part_names[int(self.triangle_part[triangle])]
+
     def triangle_mesh(self) -> o3d.geometry.TriangleMesh:
         """A legacy open3d mesh for saving or plotting; vertex grey level is the part's reflectivity."""
         vertices = o3d.utility.Vector3dVector(self.vertices_W.copy())  # open3d refuses read-only buffers
