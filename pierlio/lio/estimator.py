@@ -491,7 +491,9 @@ class Estimator:
         kept out, every scan after it would see the same unmapped view and the IMU would carry the pose alone
         from there on (a 300 s run drifted 900 m that way). ICP's pose, from the 2 % of the points the map
         knew, is the one the estimator has just refused to trust. (On three 300 s runs drifting in under the
-        deck this moved the ATE both ways, by metres: each slides along the pier there either way.)"""
+        deck this moved the ATE both ways, by metres: each slides along the pier there either way. Those runs
+        had the boat adrift with its thrusters off after the mission, a simulator fault fixed since, and at
+        least one drifted through the quay into its inside: the numbers describe views no boat has.)"""
         h = self.config.health
         return (not reg.first_scan and reg.inlier_share < h.min_inlier_share
                 and float(np.linalg.norm(reg.correction[3:])) <= h.max_correction_m)  # fmt: skip

@@ -62,6 +62,9 @@ class FrontendParams(StrictModel):
     # same ATE to 0.1 mm (up30: 95 % of scans identical, the worst 19 mm apart). What the cap bounds is a
     # registration that slides along a degenerate direction instead of converging: under a pier deck after
     # a LiDAR outage ICP took 45 ms per scan (over a hundred iterations, at 0.3-0.4 ms each) against 3 ms elsewhere.
+    # (The 300 s runs behind this had the boat adrift after its mission, a simulator fault since fixed; in one
+    # the "outage" was its LiDAR passing through the quay face. The cap still bounds a registration that does
+    # not converge.)
     max_iterations: int = Field(40, ge=1)
     convergence_criterion: float = Field(1e-4, gt=0.0)
     max_threads: int = Field(0, ge=0)  # 0: every core
