@@ -15,9 +15,17 @@ relative factor, the gyro and gravity; anchoring it too dragged the tilt along w
 on the wall runs). M starts at L (the map is built there from the initialization's poses), except for a
 tilt within ``tilt_sigma_rad``: the graph's gravity places the map's tilt, which ICP's rotation alone lets
 wander by tenths of a degree. A new frame begins at every keyframe, walking from the one before by
-``walk_m_per_sqrt_s`` and ``walk_rad_per_sqrt_s``, so a loop closure or GNSS can still move the trajectory
-off the map where the map has drifted; the states between keyframes share their keyframe's frame (a frame
-per state cost 13-15 % more time per scan through the wider Bayes tree, for the same accuracy).
+``walk_m_per_sqrt_m`` and ``walk_rad_per_sqrt_m`` per square root of the distance the registration moved
+between them, so a loop closure or GNSS can still move the trajectory off the map where the map has drifted;
+the states between keyframes share their keyframe's frame (a frame per state cost 13-15 % more time per scan
+through the wider Bayes tree, for the same accuracy).
+
+The walk follows the distance, not the time, because a map drifts as it is extended, and a boat holding
+station extends nothing (a 360 deg LiDAR turning in place sees what it saw). With a walk per second
+(0.01 m and 0.5 mrad per sqrt s) a boat held 180 s near the pier drifted 0.11 m and 0.17 deg off its own
+steady registration, the frames walking within what the walk allowed (0.13 m, 0.38 deg); the walk per
+metre is that one at 0.4 m/s, about the missions' speed. A floor keeps the between factor
+well-posed when the boat has not moved.
 
 Consecutive anchors are not independent measurements: a scan-to-map error lasts as long as the view does.
 Each anchor's covariance is multiplied by (``correlation_time_s`` / time since the previous anchor), at least
@@ -47,13 +55,14 @@ from pierlio.fusion.variable_chain import VariableChain
 
 _PINNED = 1e-3  # sigma (m, rad) of the first map frame's yaw and position: L and the map start together
 _FREE_ROTATION_RAD = 1.0  # the anchor's rotation sigma: the registration's orientation is not used
+_WALK_FLOOR_RAD, _WALK_FLOOR_M = 1e-5, 1e-3  # the walk between frames that began at the same place
 
 
 @dataclass(frozen=True, slots=True)
 class MapFrameParams:
     tilt_sigma_rad: float  # how far the map may lean from L at the start
-    walk_m_per_sqrt_s: float
-    walk_rad_per_sqrt_s: float
+    walk_m_per_sqrt_m: float  # per square root of the distance moved between two frames' keyframes
+    walk_rad_per_sqrt_m: float
     correlation_time_s: float = 0.0  # how long a scan-to-map position error stays the same
 
 
@@ -74,18 +83,28 @@ class MapFrame(VariableChain):
         self.params = params
         super().__init__()
         self._anchored_ns: int | None = None  # the newest anchor's time
+        self._origin_map: FloatArray | None = None  # where the newest frame began, as registered in the map
 
     def _snapshot(self) -> object:
-        return (super()._snapshot(), self._anchored_ns)
+        return (super()._snapshot(), self._anchored_ns, self._origin_map)
 
     def _restore(self, snapshot: object) -> None:
         assert isinstance(snapshot, tuple)
-        last, self._anchored_ns = snapshot
+        last, self._anchored_ns, self._origin_map = snapshot
         super()._restore(last)
 
     def reset(self) -> None:
-        self._anchored_ns = None
+        self._anchored_ns = self._origin_map = None
         super().reset()
+
+    def walk_sigmas(self, p_map: FloatArray) -> list[float]:
+        """[rotation x3, translation x3] sigmas of the walk from the newest frame to one beginning at
+        ``p_map`` (the registered position in the map)."""
+        moved_m = 0.0 if self._origin_map is None else float(np.linalg.norm(p_map - self._origin_map))
+        root = float(np.sqrt(moved_m))
+        rad = max(self.params.walk_rad_per_sqrt_m * root, _WALK_FLOOR_RAD)
+        m = max(self.params.walk_m_per_sqrt_m * root, _WALK_FLOOR_M)
+        return [rad] * 3 + [m] * 3
 
     def inflation(self, t_ns: int) -> float:
         """The factor on an anchor's covariance at ``t_ns`` (noise.correlation_inflation, as for GNSS fixes)."""
@@ -107,20 +126,22 @@ class MapFrame(VariableChain):
         factors: list[gtsam.NonlinearFactor] = []
         self._begin()
         p = self.params
+        p_map = np.asarray(T_map_B, dtype=np.float64)[:3, 3].copy()
         if self._last is None:
             values.insert(M(k), gtsam.Pose3())
             sigmas = [p.tilt_sigma_rad, p.tilt_sigma_rad, _PINNED, _PINNED, _PINNED, _PINNED]
             factors.append(gtsam.PriorFactorPose3(M(k), gtsam.Pose3(), diagonal(sigmas)))
             self._last = (k, t_ns)
+            self._origin_map = p_map
         elif new_frame:
             k_prev, t_prev = self._last
             if k <= k_prev or t_ns <= t_prev or previous is None:
                 raise FusionError(f"the map frame of state {k} at {t_ns} ns does not follow state {k_prev}'s")
-            root_dt = float(np.sqrt((t_ns - t_prev) / 1e9))
-            walk = [p.walk_rad_per_sqrt_s * root_dt] * 3 + [p.walk_m_per_sqrt_s * root_dt] * 3
             values.insert(M(k), previous)
-            factors.append(gtsam.BetweenFactorPose3(M(k_prev), M(k), gtsam.Pose3(), diagonal(walk)))
+            walk = diagonal(self.walk_sigmas(p_map))
+            factors.append(gtsam.BetweenFactorPose3(M(k_prev), M(k), gtsam.Pose3(), walk))
             self._last = (k, t_ns)
+            self._origin_map = p_map
         cov = np.asarray(cov_t_B_m2, dtype=np.float64) * self.inflation(t_ns)
         factors.append(anchor_factor(k, self._last[0], T_map_B, cov))
         self._anchored_ns = t_ns

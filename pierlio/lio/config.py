@@ -38,6 +38,7 @@ class LoopParams(StrictModel):
     enabled: bool = True
     search_radius_m: float = Field(4.0, gt=0.0)
     min_time_gap_s: float = Field(20.0, ge=0.0)
+    min_path_m: float = Field(8.0, ge=0.0)  # travelled since the candidate (see lio/loop_closure.py)
     submap_keyframes: int = Field(6, ge=1)  # on each side of the candidate
     min_inlier_share: float = Field(0.7, gt=0.0, le=1.0)
     max_correction_m: float = Field(1.5, gt=0.0)
@@ -103,8 +104,9 @@ class MapAnchorParams(StrictModel):
 
     enabled: bool = True
     tilt_sigma_rad: float = Field(0.01, gt=0.0, le=0.5)
-    walk_m_per_sqrt_s: float = Field(0.01, gt=0.0)
-    walk_rad_per_sqrt_s: float = Field(0.0005, gt=0.0)
+    # Per square root of the distance moved (fusion/map_frame.py): 0.01 m and 0.5 mrad per sqrt s at 0.4 m/s.
+    walk_m_per_sqrt_m: float = Field(0.016, gt=0.0)
+    walk_rad_per_sqrt_m: float = Field(0.0008, gt=0.0)
     # Scan-to-map position errors 0.2 s apart are far from independent: on 8 simulated runs (calm quay, pool,
     # under the pier, open sea in waves) the sum 1 + 2 sum(rho) of their autocorrelation at 0.2 s lags was
     # 1.2-8.3 per axis (30 along one run's unconstrained height), median 4.2, so an anchor every 0.2 s

@@ -11,7 +11,7 @@ from gtsam.symbol_shorthand import M, X
 from pierlio.fusion.errors import FusionError
 from pierlio.fusion.map_frame import MapFrame, MapFrameParams, anchor_factor
 
-PARAMS = MapFrameParams(tilt_sigma_rad=0.01, walk_m_per_sqrt_s=0.01, walk_rad_per_sqrt_s=5e-4)
+PARAMS = MapFrameParams(tilt_sigma_rad=0.01, walk_m_per_sqrt_m=0.016, walk_rad_per_sqrt_m=8e-4)
 SECOND = 1_000_000_000
 
 
@@ -92,7 +92,7 @@ def _anchor_sigma_m(factors: list[gtsam.NonlinearFactor]) -> float:
 def test_anchors_closer_than_the_correlation_time_share_its_information() -> None:
     """With a 0.8 s correlation time, anchors 0.2 s apart each get 4x the registration's variance, 1 s
     apart their own; a dropped batch takes its anchor's time back with it."""
-    frames = MapFrame(MapFrameParams(0.01, 0.01, 5e-4, correlation_time_s=0.8))
+    frames = MapFrame(MapFrameParams(0.01, 0.016, 8e-4, correlation_time_s=0.8))
     cov, fifth = np.eye(3) * 1e-4, SECOND // 5
     assert _anchor_sigma_m(frames.factors_for(0, SECOND, np.eye(4), cov, None, True)[0]) == pytest.approx(0.01)
     frames.committed()
@@ -108,3 +108,25 @@ def test_anchors_closer_than_the_correlation_time_share_its_information() -> Non
     assert sigma == pytest.approx(0.01)
     frames.reset()
     assert _anchor_sigma_m(frames.factors_for(9, 9 * SECOND, np.eye(4), cov, None, True)[0]) == pytest.approx(0.01)
+
+
+def _walk_sigmas(factor: gtsam.NonlinearFactor) -> np.ndarray:
+    assert isinstance(factor, gtsam.BetweenFactorPose3)
+    return np.asarray(factor.noiseModel().sigmas(), dtype=np.float64)
+
+
+def test_the_frames_walk_with_the_distance_moved_not_the_time() -> None:
+    """A frame 4 m on walks by 2 x the per-sqrt-metre sigmas, however long it took; one begun where the last
+    did, a minute later, by the floor; a dropped batch takes its frame's origin back with it."""
+    frames = MapFrame(PARAMS)
+    cov = np.eye(3) * 1e-4
+    frames.factors_for(0, SECOND, _pose(np.array([1.0, 2.0, 0.0])), cov, None, True)
+    frames.committed()
+    moved = frames.factors_for(1, 90 * SECOND, _pose(np.array([1.0, 6.0, 0.0])), cov, gtsam.Pose3(), True)[0][0]
+    assert np.allclose(_walk_sigmas(moved), [2 * 8e-4] * 3 + [2 * 0.016] * 3)
+    frames.rollback()  # state 1's batch dropped: its frame, and where it began, are gone
+    held = frames.factors_for(1, 60 * SECOND, _pose(np.array([1.0, 2.0, 0.0])), cov, gtsam.Pose3(), True)[0][0]
+    assert np.allclose(_walk_sigmas(held), [1e-5] * 3 + [1e-3] * 3)
+    frames.committed()
+    again = frames.factors_for(2, 61 * SECOND, _pose(np.array([2.0, 2.0, 0.0])), cov, gtsam.Pose3(), True)[0][0]
+    assert np.allclose(_walk_sigmas(again), [8e-4] * 3 + [0.016] * 3)  # 1 m from state 1's origin
