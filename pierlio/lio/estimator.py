@@ -140,7 +140,7 @@ class Estimator:
         self._level = WaterLevel(LevelParams(sp.height_sigma_m, sp.level_walk_m_per_sqrt_s))
         ap = config.map_anchor
         self._map_frame = MapFrame(
-            MapFrameParams(ap.tilt_sigma_rad, ap.walk_m_per_sqrt_s, ap.walk_rad_per_sqrt_s, ap.correlation_time_s)
+            MapFrameParams(ap.tilt_sigma_rad, ap.walk_m_per_sqrt_m, ap.walk_rad_per_sqrt_m, ap.correlation_time_s)
         )
         self._ahrs: deque[tuple[int, tuple[float, float, float, float]]] = deque()  # (stamp, quat_wxyz)
         self._ahrs_last_ns: int | None = None  # the state time of the last AHRS factor
@@ -322,7 +322,7 @@ class Estimator:
         self._t_scan_last = result.scans[-1].stamp_ns
         self._frontend_poses += [(scan.stamp_ns, T) for scan, T in zip(result.scans, result.T_L_B, strict=True)]
         for i, scan in enumerate(result.scans):
-            self._loops.consider(i, scan.stamp_ns, scan.points_B)
+            self._loops.consider(i, scan.stamp_ns, scan.points_B, result.T_L_B[i][:3, 3])
             self.records.append(self._record(scan.stamp_ns, i, scan.registration, True, INIT_REASON, 0.0))
         self.stats.states = len(result.scans)
 
@@ -391,7 +391,7 @@ class Estimator:
         loop = ""
         state = smoother.state(k)
         if keyframe:
-            self._loops.consider(k, ref, points)
+            self._loops.consider(k, ref, points, state.T_L_B[:3, 3])
             loop = self._close_loop(smoother, k, points, state.T_L_B)
         self._check_divergence(smoother, state)
         self._trim_imu(prev.t_ns)

@@ -1,7 +1,12 @@
 """Map keyframes and loop closure: a place seen again after a while is registered against what was seen there.
 
 Keyframe clouds are stored voxelized in their base frame; a candidate is an old keyframe within
-``search_radius_m`` of the current pose and at least ``min_time_gap_s`` older. The current keyframe is
+``search_radius_m`` of the current pose, at least ``min_time_gap_s`` older and at least ``min_path_m`` back
+along the path: a loop closes a loop. (Without the path, a boat holding station closed a loop to its own
+recent keyframes every 5 s: each ICP answer, drawn toward the current estimate it starts from, tied the
+estimate to itself, and 53 of them in 220 s let it walk 0.09 m from a steady scan-to-map registration, which
+alone held it within 0.04 m. The local map already holds what is seen from where the boat stays.
+hdl_graph_slam's ``accum_distance_thresh`` is the same rule.) The current keyframe is
 registered (kiss-icp's ICP, from the current estimate) against a submap of the candidate and its neighbours
 placed at their optimized poses; it is accepted when most of its points land on that submap and the
 correction is plausible. The same store gives the output map with the final poses.
@@ -30,6 +35,7 @@ class StoredKeyframe:
     k: int
     t_ns: int
     points_B: FloatArray
+    path_m: float  # the path's length up to this keyframe (between keyframe positions, as first estimated)
 
 
 class LoopCloser:
@@ -38,12 +44,19 @@ class LoopCloser:
         self.stored: list[StoredKeyframe] = []
         self._icp = Registration(100, 1e-4, frontend.max_threads)
         self._since_search = 0
+        self._path_m = 0.0
+        self._last_p: FloatArray | None = None
 
-    def consider(self, k: int, t_ns: int, points_B: FloatArray) -> None:
+    def consider(self, k: int, t_ns: int, points_B: FloatArray, p_L: FloatArray) -> None:
         """Store a keyframe's cloud in its base frame (voxelized for memory; the map and loop registration need
-        no more). Its pose is not stored: it is read back from the smoother, as the graph keeps learning it."""
+        no more), and the path's length to its position ``p_L``. Its pose is not stored: it is read back from
+        the smoother, as the graph keeps learning it."""
+        p = np.asarray(p_L, dtype=np.float64).reshape(3)
+        if self._last_p is not None:
+            self._path_m += float(np.linalg.norm(p - self._last_p))
+        self._last_p = p.copy()
         cloud = voxel_down_sample(np.asarray(points_B, dtype=np.float64), self.kf.map_voxel_m)
-        self.stored.append(StoredKeyframe(k, t_ns, np.asarray(cloud, dtype=np.float64)))
+        self.stored.append(StoredKeyframe(k, t_ns, np.asarray(cloud, dtype=np.float64), self._path_m))
 
     def search(
         self,
@@ -59,8 +72,10 @@ class LoopCloser:
         self._since_search += 1
         if not p.enabled or self._since_search < p.every_n_keyframes or not self.stored:
             return None
-        now_ns = self.stored[-1].t_ns
-        aged = [s for s in self.stored if (now_ns - s.t_ns) / 1e9 >= p.min_time_gap_s]
+        now_ns, now_m = self.stored[-1].t_ns, self.stored[-1].path_m
+        aged = [
+            s for s in self.stored if (now_ns - s.t_ns) / 1e9 >= p.min_time_gap_s and now_m - s.path_m >= p.min_path_m
+        ]
         if not aged:
             return None
         poses = poses_of([s.k for s in aged])

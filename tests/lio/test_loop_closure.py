@@ -1,0 +1,64 @@
+"""Loop closure's candidates: a place seen again after the boat went away and came back is closed (and the
+registration recovers the estimate's offset); a boat holding station closes nothing to its own recent
+keyframes, however long it stays."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pierlio.lio.config import EstimatorConfig
+from pierlio.lio.loop_closure import LoopCloser
+from tests.lio.scenes import pose, scan_at
+
+SECOND = 1_000_000_000
+CONFIG = EstimatorConfig()
+
+
+def _closer() -> LoopCloser:
+    return LoopCloser(CONFIG.loops, CONFIG.keyframes, CONFIG.frontend)
+
+
+def _search_every_keyframe(
+    closer: LoopCloser, k: int, points_B: np.ndarray, T_L_B: np.ndarray, poses: dict[int, np.ndarray]
+) -> tuple[int, np.ndarray, np.ndarray] | None:
+    """Search now, whatever ``every_n_keyframes`` says (the search counts its calls)."""
+    for _ in range(CONFIG.loops.every_n_keyframes):
+        found = closer.search(k, points_B, T_L_B, lambda keys: {i: poses[i] for i in keys if i in poses})
+        if found is not None:
+            return found
+    return None
+
+
+def test_a_boat_holding_station_closes_no_loop_to_itself() -> None:
+    rng = np.random.default_rng(1)
+    closer = _closer()
+    poses: dict[int, np.ndarray] = {}
+    T = pose(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    for k in range(30):  # a keyframe every 5 s for 150 s, the estimate jittering by a centimetre
+        T_k = T.copy()
+        T_k[:3, 3] += rng.normal(0.0, 0.01, 3)
+        poses[k] = T_k
+        closer.consider(k, k * 5 * SECOND, scan_at(rng, T, end_wall=True), T_k[:3, 3])
+        assert _search_every_keyframe(closer, k, scan_at(rng, T, end_wall=True), T_k, poses) is None
+
+
+def test_a_return_after_an_excursion_is_closed_and_corrects_the_estimate() -> None:
+    rng = np.random.default_rng(2)
+    closer = _closer()
+    poses: dict[int, np.ndarray] = {}
+    xs = [0.0, 2.0, 4.0, 6.0, 8.0, 6.0, 4.0, 2.0, 0.5]  # out 8 m and back, a keyframe every 6 s
+    for k, x in enumerate(xs[:-1]):
+        poses[k] = pose(x, 0.0, 0.0, 0.0, 0.0, 0.0)
+        closer.consider(k, k * 6 * SECOND, scan_at(rng, poses[k], end_wall=True), poses[k][:3, 3])
+    k = len(xs) - 1
+    truth = pose(xs[-1], 0.0, 0.0, 0.0, 0.0, 0.0)
+    estimate = pose(xs[-1] + 0.15, -0.1, 0.0, 0.0, 0.0, 1.0)  # drifted on the way
+    poses[k] = estimate
+    points = scan_at(rng, truth, end_wall=True)
+    closer.consider(k, k * 6 * SECOND, points, estimate[:3, 3])
+    found = _search_every_keyframe(closer, k, points, estimate, poses)
+    assert found is not None
+    i, T_i_k, _ = found
+    assert i == 0  # the nearest keyframe old enough and far enough back along the path
+    T_closed = poses[i] @ T_i_k
+    assert np.linalg.norm(T_closed[:3, 3] - truth[:3, 3]) < 0.03
