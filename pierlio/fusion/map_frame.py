@@ -21,11 +21,11 @@ the states between keyframes share their keyframe's frame (a frame per state cos
 through the wider Bayes tree, for the same accuracy).
 
 The walk follows the distance, not the time, because a map drifts as it is extended, and a boat holding
-station extends nothing (a 360 deg LiDAR turning in place sees what it saw). With a walk per second
-(0.01 m and 0.5 mrad per sqrt s) a boat held 180 s near the pier drifted 0.11 m and 0.17 deg off its own
-steady registration, the frames walking within what the walk allowed (0.13 m, 0.38 deg); the walk per
-metre is that one at 0.4 m/s, about the missions' speed. A floor keeps the between factor
-well-posed when the boat has not moved.
+station extends nothing (a 360 deg LiDAR turning in place sees what it saw). A walk per second (0.01 m and
+0.5 mrad per sqrt s) let the frames of a boat held 180 s near the pier walk 0.13 m and 0.38 deg off a
+registration that stayed put; that boat's estimate drifted 0.11 m, mostly through its loop closures (see
+lio/loop_closure.py; 0.09 m with this walk alone). The walk per metre is the old one at 0.4 m/s, about the
+missions' speed. A floor keeps the between factor well-posed when the boat has not moved.
 
 Consecutive anchors are not independent measurements: a scan-to-map error lasts as long as the view does.
 Each anchor's covariance is multiplied by (``correlation_time_s`` / time since the previous anchor), at least
