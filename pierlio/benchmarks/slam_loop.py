@@ -42,6 +42,7 @@ from pierlio.recordings.writer import BagWriter, StorageFormat
 from pierlio.sim import dynamics as dyn
 from pierlio.sim.boat import make_allocator, make_model
 from pierlio.sim.boat_config import BoatConfig
+from pierlio.sim.clearance import contact_error, first_contact_of
 from pierlio.sim.motion import FloatArray, rotation_zyx
 from pierlio.sim.scenario import Scenario
 from pierlio.sim.scenario_run import wave_field
@@ -262,7 +263,8 @@ class _Flight:
         use_gnss = estimator_config.use_gnss and scenario.gnss_enabled
         self.estimator = Estimator(estimator_config.model_copy(update={"use_gnss": use_gnss}), ex)
         self.feed = _Feed(self.estimator, writer)
-        self.sensors = _Sensors(scenario, build_world(scenario), self.feed)
+        self.world = build_world(scenario)
+        self.sensors = _Sensors(scenario, self.world, self.feed)
         gains = config.controller
         self.mission = Mission(name=scenario.name, waypoints_m=list(scenario.mission_S_m))
         switches = Switches(sway_suppression=scenario.sway_suppression, path_following=scenario.path_following)
@@ -334,6 +336,11 @@ class _Flight:
             self.states.append(state)
         if not all(math.isfinite(v) for v in state):
             raise SimError(f"the simulation diverged at t = {len(self.states) * h:.2f} s (check the boat's parameters)")
+        # No contact forces here either: a boat steered onto the quay would fly on inside it (sim/clearance.py).
+        pose = np.array([state[dyn.X], state[dyn.Y], state[dyn.PSI]])
+        contact = first_contact_of(self.world, pose, self.config.hull)
+        if contact is not None:
+            raise contact_error(contact[1], (len(self.states) - 1) * h, float(pose[0]), float(pose[1]))
         self.wall["dynamics"] += time.perf_counter() - tic
 
 

@@ -35,20 +35,39 @@ def footprint_rim_B(hull: HullParams, per_side: int = 4) -> FloatArray:
     return np.column_stack([xy, np.zeros(len(xy))])
 
 
-def first_contact(world: World, trajectory: Trajectory, hull: HullParams) -> tuple[int, str] | None:
-    """(the control step, the part touched) where the hull first comes within ``CONTACT_MARGIN_M`` of the
-    world, or None when it stays clear the whole run."""
+def rim_points_W(pose_xy_psi: FloatArray, hull: HullParams) -> tuple[FloatArray, int]:
+    """((n * m, 3) the rim's points at each of n poses [x, y, psi], the m points per pose)."""
     rim = footprint_rim_B(hull)
-    pose = np.asarray(trajectory.pose_xy_psi, dtype=np.float64)
+    pose = np.asarray(pose_xy_psi, dtype=np.float64).reshape(-1, 3)
     c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     x = pose[:, 0:1] + c[:, None] * rim[None, :, 0] - s[:, None] * rim[None, :, 1]
     y = pose[:, 1:2] + s[:, None] * rim[None, :, 0] + c[:, None] * rim[None, :, 1]
-    points = np.stack([x, y, np.zeros_like(x)], axis=-1).reshape(-1, 3)
+    return np.stack([x, y, np.zeros_like(x)], axis=-1).reshape(-1, 3), len(rim)
+
+
+def first_contact(world: World, trajectory: Trajectory, hull: HullParams) -> tuple[int, str] | None:
+    """(the control step, the part touched) where the hull first comes within ``CONTACT_MARGIN_M`` of the
+    world, or None when it stays clear the whole run."""
+    return first_contact_of(world, trajectory.pose_xy_psi, hull)
+
+
+def first_contact_of(world: World, pose_xy_psi: FloatArray, hull: HullParams) -> tuple[int, str] | None:
+    """As ``first_contact``, for (n, 3) poses [x, y, psi] (one pose: a (3,) array)."""
+    points, per_pose = rim_points_W(pose_xy_psi, hull)
     near = np.flatnonzero(world.distance_to_surface(points) < CONTACT_MARGIN_M)
     if near.size == 0:
         return None
     first = int(near[0])
-    return first // len(rim), world.closest_part(points[first])
+    return first // per_pose, world.closest_part(points[first])
+
+
+def contact_error(part: str, t_s: float, x_m: float, y_m: float) -> SimError:
+    """The one message for a hull touching the world."""
+    return SimError(
+        f"the boat runs into '{part}' at t = {t_s:.1f} s (x {x_m:.1f} m, y {y_m:.1f} m): the simulator has no "
+        "contact forces, so the rest of the run would be inside a solid; change the start, the mission, the current "
+        "or the duration"
+    )
 
 
 def check_clearance(world: World, trajectory: Trajectory, hull: HullParams) -> None:
@@ -59,8 +78,4 @@ def check_clearance(world: World, trajectory: Trajectory, hull: HullParams) -> N
     step, part = contact
     t_s = (int(trajectory.time_ns[step]) - int(trajectory.time_ns[0])) / 1e9
     x, y, _ = trajectory.pose_xy_psi[step]
-    raise SimError(
-        f"the boat runs into '{part}' at t = {t_s:.1f} s (x {x:.1f} m, y {y:.1f} m): the simulator has no contact "
-        "forces, so the rest of the run would be inside a solid; change the start, the mission, the current or "
-        "the duration"
-    )
+    raise contact_error(part, t_s, float(x), float(y))

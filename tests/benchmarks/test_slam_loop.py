@@ -11,6 +11,7 @@ import pytest
 
 from pierlio.benchmarks.metrics import distance_to_polyline, rms
 from pierlio.benchmarks.slam_loop import SlamLoopResult, SlamLoopSettings, run_slam_in_loop
+from pierlio.core.errors import SimError
 from pierlio.drivers.t200 import T200Model
 from pierlio.lio.config import EstimatorConfig
 from pierlio.nav.mission import Mission
@@ -97,3 +98,12 @@ def test_cli_writes_results_and_bag(tmp_path: Path) -> None:
     assert any(p.suffix == ".mcap" for p in (out / "bag").iterdir())
     again = pierlio("simulate", "table2-3-1", "--out", str(out), "--slam-in-loop", "--duration", "6")
     assert again.returncode == 1 and "already exists" in again.stderr
+
+
+def test_a_flight_into_the_quay_stops_where_the_hull_touches_it() -> None:
+    """No contact forces in the loop either: steered at the quay from 2 m off, the flight ends with the part
+    named, within the few seconds it takes to get there."""
+    base = builtin_scenario("open-sea-square")
+    start = base.start.model_copy(update={"y_m": 2.0, "yaw_deg": -90.0})
+    with pytest.raises(SimError, match=r"runs into 'quay' at t = [2-9]\.\d s"):
+        _fly(base.model_copy(update={"start": start}))
