@@ -42,7 +42,7 @@ from pierlio.recordings.writer import BagWriter, StorageFormat
 from pierlio.sim import dynamics as dyn
 from pierlio.sim.boat import make_allocator, make_model
 from pierlio.sim.boat_config import BoatConfig
-from pierlio.sim.clearance import contact_error, first_contact_of
+from pierlio.sim.clearance import contact_error, first_contact, footprint_rim_B
 from pierlio.sim.motion import FloatArray, rotation_zyx
 from pierlio.sim.scenario import Scenario
 from pierlio.sim.scenario_run import wave_field
@@ -263,7 +263,7 @@ class _Flight:
         use_gnss = estimator_config.use_gnss and scenario.gnss_enabled
         self.estimator = Estimator(estimator_config.model_copy(update={"use_gnss": use_gnss}), ex)
         self.feed = _Feed(self.estimator, writer)
-        self.world = build_world(scenario)
+        self.world, self.rim_B = build_world(scenario), footprint_rim_B(config.hull)
         self.sensors = _Sensors(scenario, self.world, self.feed)
         gains = config.controller
         self.mission = Mission(name=scenario.name, waypoints_m=list(scenario.mission_S_m))
@@ -338,7 +338,7 @@ class _Flight:
             raise SimError(f"the simulation diverged at t = {len(self.states) * h:.2f} s (check the boat's parameters)")
         # No contact forces here either: a boat steered onto the quay would fly on inside it (sim/clearance.py).
         pose = np.array([state[dyn.X], state[dyn.Y], state[dyn.PSI]])
-        contact = first_contact_of(self.world, pose, self.config.hull)
+        contact = first_contact(self.world, pose, self.rim_B)
         if contact is not None:
             raise contact_error(contact[1], (len(self.states) - 1) * h, float(pose[0]), float(pose[1]))
         self.wall["dynamics"] += time.perf_counter() - tic

@@ -35,30 +35,19 @@ def footprint_rim_B(hull: HullParams, per_side: int = 4) -> FloatArray:
     return np.column_stack([xy, np.zeros(len(xy))])
 
 
-def rim_points_W(pose_xy_psi: FloatArray, hull: HullParams) -> tuple[FloatArray, int]:
-    """((n * m, 3) the rim's points at each of n poses [x, y, psi], the m points per pose)."""
-    rim = footprint_rim_B(hull)
+def first_contact(world: World, pose_xy_psi: FloatArray, rim_B: FloatArray) -> tuple[int, str] | None:
+    """(the index of the pose, the part touched) where the hull's rim (``footprint_rim_B``) first comes within
+    ``CONTACT_MARGIN_M`` of the world, for (n, 3) poses [x, y, psi] or one (3,) pose; None when clear."""
     pose = np.asarray(pose_xy_psi, dtype=np.float64).reshape(-1, 3)
-    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-    x = pose[:, 0:1] + c[:, None] * rim[None, :, 0] - s[:, None] * rim[None, :, 1]
-    y = pose[:, 1:2] + s[:, None] * rim[None, :, 0] + c[:, None] * rim[None, :, 1]
-    return np.stack([x, y, np.zeros_like(x)], axis=-1).reshape(-1, 3), len(rim)
-
-
-def first_contact(world: World, trajectory: Trajectory, hull: HullParams) -> tuple[int, str] | None:
-    """(the control step, the part touched) where the hull first comes within ``CONTACT_MARGIN_M`` of the
-    world, or None when it stays clear the whole run."""
-    return first_contact_of(world, trajectory.pose_xy_psi, hull)
-
-
-def first_contact_of(world: World, pose_xy_psi: FloatArray, hull: HullParams) -> tuple[int, str] | None:
-    """As ``first_contact``, for (n, 3) poses [x, y, psi] (one pose: a (3,) array)."""
-    points, per_pose = rim_points_W(pose_xy_psi, hull)
+    c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
+    x = pose[:, 0:1] + c * rim_B[None, :, 0] - s * rim_B[None, :, 1]
+    y = pose[:, 1:2] + s * rim_B[None, :, 0] + c * rim_B[None, :, 1]
+    points = np.stack([x, y, np.zeros_like(x)], axis=-1).reshape(-1, 3)
     near = np.flatnonzero(world.distance_to_surface(points) < CONTACT_MARGIN_M)
     if near.size == 0:
         return None
     first = int(near[0])
-    return first // per_pose, world.closest_part(points[first])
+    return first // len(rim_B), world.closest_part(points[first])
 
 
 def contact_error(part: str, t_s: float, x_m: float, y_m: float) -> SimError:
@@ -72,7 +61,7 @@ def contact_error(part: str, t_s: float, x_m: float, y_m: float) -> SimError:
 
 def check_clearance(world: World, trajectory: Trajectory, hull: HullParams) -> None:
     """Raise a SimError naming the time, the place and the part where the hull first touches the world."""
-    contact = first_contact(world, trajectory, hull)
+    contact = first_contact(world, trajectory.pose_xy_psi, footprint_rim_B(hull))
     if contact is None:
         return
     step, part = contact

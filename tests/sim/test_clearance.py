@@ -54,7 +54,7 @@ def test_contact_is_found_where_the_rim_reaches_the_face(yaw_deg: float) -> None
     """Sailing at the wall: the first contact is where the footprint's leading edge comes within the margin."""
     yaw = math.radians(yaw_deg)
     traj = _straight(0.0, 20.0, yaw)
-    contact = first_contact(_wall_world(), traj, HULL)
+    contact = first_contact(_wall_world(), traj.pose_xy_psi, footprint_rim_B(HULL))
     assert contact is not None
     step, part = contact
     assert part == "wall"
@@ -67,7 +67,7 @@ def test_contact_is_found_where_the_rim_reaches_the_face(yaw_deg: float) -> None
 
 def test_a_run_that_stays_clear_passes_and_one_that_does_not_names_the_part() -> None:
     world = _wall_world()
-    assert first_contact(world, _straight(0.0, 8.0, 0.0), HULL) is None
+    assert first_contact(world, _straight(0.0, 8.0, 0.0).pose_xy_psi, footprint_rim_B(HULL)) is None
     check_clearance(world, _straight(0.0, 8.0, 0.0), HULL)
     with pytest.raises(SimError, match=r"runs into 'wall' at t = 1\d\.\d s \(x 9\.\d m, y 0\.0 m\)"):
         check_clearance(world, _straight(0.0, 20.0, 0.0), HULL)
@@ -78,7 +78,8 @@ def test_every_built_in_mission_stays_clear() -> None:
     for name in ("table2-1-0", "table2-3-1", "open-sea-square", "under-pier", "mixed"):
         scenario = builtin_scenario(name)
         run = run_scenario(scenario, config, t200)
-        assert first_contact(build_world(scenario), run.trajectory, config.hull) is None, name
+        rim = footprint_rim_B(config.hull)
+        assert first_contact(build_world(scenario), run.trajectory.pose_xy_psi, rim) is None, name
 
 
 def test_a_mission_into_the_quay_is_refused_and_writes_nothing(tmp_path: Path) -> None:
