@@ -35,7 +35,8 @@ class StoredKeyframe:
     k: int
     t_ns: int
     points_B: FloatArray
-    path_m: float  # the path's length up to this keyframe (between keyframe positions, as first estimated)
+    p_L: FloatArray  # where it was first estimated (for the path; the pose itself is read back from the smoother)
+    path_m: float  # the path's length up to here, between keyframes' first estimated positions
 
 
 class LoopCloser:
@@ -44,19 +45,15 @@ class LoopCloser:
         self.stored: list[StoredKeyframe] = []
         self._icp = Registration(100, 1e-4, frontend.max_threads)
         self._since_search = 0
-        self._path_m = 0.0
-        self._last_p: FloatArray | None = None
 
     def consider(self, k: int, t_ns: int, points_B: FloatArray, p_L: FloatArray) -> None:
         """Store a keyframe's cloud in its base frame (voxelized for memory; the map and loop registration need
         no more), and the path's length to its position ``p_L``. Its pose is not stored: it is read back from
         the smoother, as the graph keeps learning it."""
-        p = np.asarray(p_L, dtype=np.float64).reshape(3)
-        if self._last_p is not None:
-            self._path_m += float(np.linalg.norm(p - self._last_p))
-        self._last_p = p.copy()
+        p = np.array(p_L, dtype=np.float64).reshape(3)
+        path_m = self.stored[-1].path_m + float(np.linalg.norm(p - self.stored[-1].p_L)) if self.stored else 0.0
         cloud = voxel_down_sample(np.asarray(points_B, dtype=np.float64), self.kf.map_voxel_m)
-        self.stored.append(StoredKeyframe(k, t_ns, np.asarray(cloud, dtype=np.float64), self._path_m))
+        self.stored.append(StoredKeyframe(k, t_ns, np.asarray(cloud, dtype=np.float64), p, path_m))
 
     def search(
         self,
