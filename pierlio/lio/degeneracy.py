@@ -73,7 +73,7 @@ import numpy.typing as npt
 from pydantic import Field
 
 from pierlio.core.model import StrictModel
-from pierlio.lio import so3
+from pierlio.lio import kernels, so3
 from pierlio.lio.planes import PlaneMatches, PlaneParams
 
 FloatArray = npt.NDArray[np.float64]
@@ -152,31 +152,22 @@ _HORIZONTAL_COS = 0.25  # a translation axis within 15 deg of the body's horizon
 
 def information_matrix(matches: PlaneMatches, params: DegeneracyParams) -> FloatArray:
     """(6, 6) H in the xi = [omega, t] order, body frame, as a gtsam Pose3 noise model wants it."""
-    return _information(matches.jacobian(), matches.weight, params)
-
-
-def _information(J: FloatArray, weight: FloatArray, params: DegeneracyParams) -> FloatArray:
-    H = (J * weight[:, None]).T @ J
-    return np.asarray(params.share * H / params.planes.point_sigma_m**2, dtype=np.float64)
+    return np.asarray(params.share * matches.hessian_w / params.planes.point_sigma_m**2, dtype=np.float64)
 
 
 def analyse(matches: PlaneMatches, params: DegeneracyParams) -> DegeneracyReport:
     """The information, its scaled eigenvalues, and the localizability of each principal direction."""
-    J = matches.jacobian()
-    H = _information(J, matches.weight, params)
+    H = information_matrix(matches, params)
     lever = matches.lever_m
     S = np.array([1.0 / lever] * 3 + [1.0] * 3)
     evals = np.maximum(np.linalg.eigvalsh(H * S[:, None] * S[None, :]), 0.0)
-    moments, normals = J[:, :3], J[:, 3:]
-    unit_moments = moments / np.maximum(np.linalg.norm(moments, axis=1, keepdims=True), 1e-9)
     directions = np.zeros((6, 6))
-    localizability = np.zeros(6)
-    for block, contributions in ((slice(0, 3), unit_moments), (slice(3, 6), normals)):
-        _, axes = np.linalg.eigh(H[block, block])
-        directions[block, block] = axes
-        along = np.abs(contributions @ axes)  # (m, 3)
-        counted = np.where(along > params.alignment_min, along, 0.0)
-        localizability[block] = matches.weight @ counted
+    directions[:3, :3] = np.linalg.eigh(H[:3, :3])[1]
+    directions[3:, 3:] = np.linalg.eigh(H[3:, 3:])[1]
+    localizability = kernels.localizability(
+        matches.points_B, matches.normal_L, matches.R_L_B, matches.weight, np.ascontiguousarray(directions[:3, :3]),
+        np.ascontiguousarray(directions[3:, 3:]), params.alignment_min,
+    )  # fmt: skip
     share_bar = params.min_localizability_share * float(matches.weight.sum())
     needed = np.full(6, max(params.min_localizability, share_bar))
     needed[3:][_horizontal_translations(directions)] = max(params.min_localizability_horizontal, share_bar)
@@ -233,16 +224,15 @@ def subspace_step(matches: PlaneMatches, report: DegeneracyReport) -> FloatArray
     if len(matches) == 0 or report.degenerate_count == 6:
         return np.zeros(6)
     S = report.scaling()
-    J_z = matches.jacobian() * S[None, :]
+    # The normal equations in u (xi = S u), confined to the localizable subspace's basis B when there is one.
+    H_z = matches.hessian_w * S[:, None] * S[None, :]
+    g_z = S * matches.gradient_w
     B = None
     if report.degenerate:
         D = report.degenerate_directions
         evals, V = np.linalg.eigh(np.eye(6) - D @ D.T)
         B = V[:, evals > 0.5]  # orthonormal basis of the localizable subspace
-        J_z = J_z @ B
-    w = matches.weight
-    H_z = (J_z * w[:, None]).T @ J_z
-    g_z = J_z.T @ (w * matches.residual_m)
+        H_z, g_z = B.T @ H_z @ B, B.T @ g_z
     h = np.linalg.eigvalsh(H_z)  # symmetric: its condition number from the eigenvalues, not an SVD
     if not h[0] > h[-1] * 1e-12:
         return np.zeros(6)

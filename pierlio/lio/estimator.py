@@ -36,7 +36,7 @@ from pierlio.fusion.preintegration import ImuBias, ImuPreintegrator
 from pierlio.fusion.records import KeyframeState
 from pierlio.fusion.smoother import Smoother
 from pierlio.fusion.surface import LevelParams, WaterLevel
-from pierlio.lio import so3
+from pierlio.lio import kernels, so3
 from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.deskew import ClampedMotion, crop, deskew, reference_time_ns
 from pierlio.lio.imu_buffer import ImuBuffer
@@ -123,6 +123,7 @@ class Estimator:
         self._strapdown = Strapdown(extrinsics.T_B_imu)
         self._preint = ImuPreintegrator(config.fusion.imu, extrinsics.T_B_imu)
         self._frontend = ScanToMap(config.frontend)
+        kernels.warm_up()
         self._init = Initializer(config.init, config.fusion.imu, self._frontend, extrinsics.T_B_lidar,
                                  extrinsics.T_B_imu)  # fmt: skip
         self._smoother: Smoother | None = None

@@ -5,11 +5,12 @@ n, centroid c); the residual is n_L . (T_L_B p - c). Under a right perturbation 
 in the gtsam Pose3 tangent order (rotation first, body frame), it changes by J = [(p x n_B)^T, n_B^T] with
 n_B = R_L_B^T n_L. The planes are fitted once per scan and kept while the pose is refined by centimetres
 (``PlaneMatches.at``): re-querying the map per iteration would cost more than the refinement itself.
+The per-point arithmetic (the fit, the residuals, the normal equations) runs compiled (``kernels``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -17,7 +18,7 @@ from pydantic import Field
 from scipy.spatial import cKDTree
 
 from pierlio.core.model import StrictModel
-from pierlio.lio import so3
+from pierlio.lio import kernels, so3
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -47,11 +48,18 @@ class PlaneMatches:
     # (the median, not the RMS: a few far returns should not decide what a typical lever is). Found once
     # from points_B (0: not yet) and carried by ``at``, which keeps the points.
     lever_m: float = 0.0
+    # The weighted normal equations at this pose, sum w J^T J (6, 6) and sum w r J (6,): what the
+    # information, the degeneracy analysis and the refinement step are built from.
+    hessian_w: FloatArray = field(init=False, repr=False)
+    gradient_w: FloatArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.lever_m <= 0.0:
             lever = float(np.median(np.linalg.norm(self.points_B, axis=1))) if self.points_B.shape[0] else 1.0
             object.__setattr__(self, "lever_m", max(lever, 1.0))
+        H, g = kernels.plane_normal_equations(self.points_B, self.normal_L, self.R_L_B, self.weight, self.residual_m)
+        object.__setattr__(self, "hessian_w", H)
+        object.__setattr__(self, "gradient_w", g)
 
     def __len__(self) -> int:
         return int(self.residual_m.shape[0])
@@ -73,11 +81,11 @@ class PlaneMatches:
 
     def at(self, T_L_B: FloatArray, point_sigma_m: float) -> PlaneMatches:
         """The same point-plane pairs with residuals and weights at another pose."""
-        q_L = self.points_B @ T_L_B[:3, :3].T + T_L_B[:3, 3]
-        residual = np.einsum("ij,ij->i", q_L - self.centroid_L, self.normal_L)
+        T = np.ascontiguousarray(T_L_B, dtype=np.float64)
+        residual, weight = kernels.plane_residuals(self.points_B, self.centroid_L, self.normal_L, T, point_sigma_m)
         return PlaneMatches(
-            self.points_B, self.centroid_L, self.normal_L, T_L_B[:3, :3].copy(), residual,
-            robust_weight(residual, point_sigma_m), self.queried, self.lever_m,
+            self.points_B, self.centroid_L, self.normal_L, T[:3, :3].copy(), residual, weight, self.queried,
+            self.lever_m,
         )  # fmt: skip
 
 
@@ -92,19 +100,13 @@ def match_planes(
         return PlaneMatches.none(points_B.shape[0])
     q_L = points_B @ T_L_B[:3, :3].T + T_L_B[:3, 3]
     dist, idx = tree.query(q_L, k=k, distance_upper_bound=params.max_neighbour_distance_m, workers=1)
-    ok = np.isfinite(dist[:, -1]) & (dist[:, 0] <= max_distance_m)
-    nb = map_points[idx[ok]]  # (m, k, 3)
-    centroid = nb.mean(axis=1)
-    centred = nb - centroid[:, None, :]
-    lam_min, lam_mid, normal = smallest_eigen(np.matmul(centred.transpose(0, 2, 1), centred) / k)
-    # A plane: thin, and spread in two directions (a patch along a thin rail or edge has no normal).
-    plane = (np.sqrt(lam_min) <= params.max_plane_rms_m) & (lam_mid >= _MIN_SPREAD_RATIO**2 * lam_min)
-    plane &= lam_mid >= _MIN_SPREAD_M**2
-    matched = PlaneMatches(
-        points_B[ok][plane], centroid[plane], normal[plane], T_L_B[:3, :3].copy(), np.zeros(0), np.zeros(0),
-        points_B.shape[0],
+    found, centroid, normal, residual = kernels.fit_planes(
+        q_L, idx, dist, map_points, max_distance_m, params.max_plane_rms_m, _MIN_SPREAD_RATIO, _MIN_SPREAD_M
+    )
+    return PlaneMatches(
+        np.ascontiguousarray(points_B[found]), centroid[found], normal[found], T_L_B[:3, :3].copy(),
+        residual[found], robust_weight(residual[found], params.point_sigma_m), points_B.shape[0],
     )  # fmt: skip
-    return matched.at(T_L_B, params.point_sigma_m)
 
 
 def smallest_eigen(C: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
