@@ -61,14 +61,12 @@ def reference_time_ns(cloud: PointCloud) -> int:
 def crop(cloud: PointCloud, min_range_m: float, max_range_m: float) -> PointCloud:
     """The sweep without non-finite points and without points outside [min, max] range from the sensor
     (the minimum removes the boat's own mast and crew; the maximum, far sparse returns)."""
-    xyz = cloud.xyz_m
-    r2 = np.einsum("ij,ij->i", xyz, xyz)  # NaN and inf fail both comparisons below
-    keep = (r2 >= min_range_m * min_range_m) & (r2 <= max_range_m * max_range_m)
-    if keep.all():
+    keep, xyz = kernels.within_range(np.ascontiguousarray(cloud.xyz_m), min_range_m, max_range_m)
+    if xyz.shape[0] == len(cloud):
         return cloud
     return PointCloud(
         stamp_ns=cloud.stamp_ns,
-        xyz_m=xyz[keep],
+        xyz_m=xyz,
         intensity=cloud.intensity[keep],
         ring=cloud.ring[keep],
         time_ns=cloud.time_ns[keep],

@@ -217,11 +217,35 @@ def localizability(
     return out
 
 
+@njit(cache=True, nogil=True)
+def within_range(xyz: FloatArray, min_range_m: float, max_range_m: float) -> tuple[BoolArray, FloatArray]:
+    """(which points lie within [min, max] range of the origin, those points (m, 3) as float64): one pass
+    over a sweep. A non-finite point fails both comparisons and is dropped."""
+    n = xyz.shape[0]
+    keep = np.zeros(n, dtype=np.bool_)
+    lo, hi = min_range_m * min_range_m, max_range_m * max_range_m
+    m = 0
+    for i in range(n):
+        r2 = float(xyz[i, 0]) ** 2 + float(xyz[i, 1]) ** 2 + float(xyz[i, 2]) ** 2
+        if r2 >= lo and r2 <= hi:
+            keep[i] = True
+            m += 1
+    kept = np.empty((m, 3))
+    j = 0
+    for i in range(n):
+        if keep[i]:
+            kept[j, 0], kept[j, 1], kept[j, 2] = xyz[i, 0], xyz[i, 1], xyz[i, 2]
+            j += 1
+    return keep, kept
+
+
 def warm_up() -> None:
     """Load (or, on a fresh machine, compile) every kernel for the argument types the front end passes.
     The first call into numba costs ~0.6 s of its own start-up even with the machine code cached; an
     estimator pays it when it is built, as kiss-icp pays its own set-up, not inside its first scan."""
     z3, z1 = np.zeros((0, 3)), np.zeros(0)
+    within_range(z3, 0.0, 1.0)
+    within_range(z3.astype(np.float32), 0.0, 1.0)  # sweeps decoded as float32
     fit_planes(z3, np.zeros((0, 6), dtype=np.int64), np.zeros((0, 6)), z3, 1.0, 1.0, 1.0, 1.0)
     blend(z3, np.zeros(0, dtype=np.int64), 0, 1, np.zeros((2, 3, 3)), np.zeros((2, 3)))
     plane_residuals(z3, z3, z3, np.eye(4), 1.0)

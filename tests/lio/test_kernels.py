@@ -102,3 +102,17 @@ def test_the_deskew_blend_matches_per_point_interpolation(ordered: bool) -> None
     np.testing.assert_allclose(got, a + f * (b - a), atol=1e-9)
     np.testing.assert_allclose(got[0], A[0] @ points[0] + offset[0], atol=1e-9)  # the ends land on their knots
     np.testing.assert_allclose(got[1], A[-1] @ points[1] + offset[-1], atol=1e-9)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_the_range_crop_matches_numpy_and_drops_non_finite_points(dtype: type) -> None:
+    rng = np.random.default_rng(15)
+    xyz: np.ndarray = rng.uniform(-80, 80, (3000, 3)).astype(dtype)
+    xyz[:5] = [[np.nan, 0, 0], [0, np.inf, 0], [0, 0, -np.inf], [0.3, 0.2, 0.1], [59.9, 0, 0]]
+    keep, kept = kernels.within_range(xyz, 1.0, 60.0)
+    r2 = np.einsum("ij,ij->i", xyz.astype(np.float64), xyz.astype(np.float64))
+    expected = (r2 >= 1.0) & (r2 <= 3600.0)
+    np.testing.assert_array_equal(keep, expected)
+    assert not keep[:4].any() and keep[4]
+    assert kept.dtype == np.float64
+    np.testing.assert_array_equal(kept, xyz[expected].astype(np.float64))
