@@ -24,6 +24,7 @@ import numpy as np
 from pierlio.core.errors import PierlioError
 from pierlio.core.model import load_model
 from pierlio.drivers.types import GnssFix, ImuSample, PointCloud
+from pierlio.lio import kernels
 from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.estimator import Estimator, Extrinsics
 from pierlio.node.diagnostics import (
@@ -106,6 +107,10 @@ class LiveNode:
         self.queue_depth_max = 0
         if not params.extrinsics.from_tf_static:
             self._start_estimator(extrinsics_from_params(params), publish_static=True)
+        else:
+            # The estimator waits for /tf_static, which comes with the data: start numba now, not then
+            # (its first call stalls ~0.6 s, with the sensors already streaming).
+            kernels.warm_up()
 
     # -- lifecycle -------------------------------------------------------------------------------------
 
