@@ -156,6 +156,18 @@ def plane_residuals(
 
 
 @njit(cache=True, nogil=True)
+def _jacobian_row(
+    points_B: FloatArray, normal_L: FloatArray, R_L_B: FloatArray, i: int
+) -> tuple[float, float, float, float, float, float]:
+    """Pair i's row J = [(p x n_B)^T, n_B^T], n_B = R_L_B^T n_L."""
+    nx = R_L_B[0, 0] * normal_L[i, 0] + R_L_B[1, 0] * normal_L[i, 1] + R_L_B[2, 0] * normal_L[i, 2]
+    ny = R_L_B[0, 1] * normal_L[i, 0] + R_L_B[1, 1] * normal_L[i, 1] + R_L_B[2, 1] * normal_L[i, 2]
+    nz = R_L_B[0, 2] * normal_L[i, 0] + R_L_B[1, 2] * normal_L[i, 1] + R_L_B[2, 2] * normal_L[i, 2]
+    px, py, pz = points_B[i, 0], points_B[i, 1], points_B[i, 2]
+    return py * nz - pz * ny, pz * nx - px * nz, px * ny - py * nx, nx, ny, nz
+
+
+@njit(cache=True, nogil=True)
 def plane_normal_equations(
     points_B: FloatArray, normal_L: FloatArray, R_L_B: FloatArray, weight: FloatArray, residual: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
@@ -165,12 +177,7 @@ def plane_normal_equations(
     g = np.zeros(6)
     J = np.empty(6)
     for i in range(points_B.shape[0]):
-        nx = R_L_B[0, 0] * normal_L[i, 0] + R_L_B[1, 0] * normal_L[i, 1] + R_L_B[2, 0] * normal_L[i, 2]
-        ny = R_L_B[0, 1] * normal_L[i, 0] + R_L_B[1, 1] * normal_L[i, 1] + R_L_B[2, 1] * normal_L[i, 2]
-        nz = R_L_B[0, 2] * normal_L[i, 0] + R_L_B[1, 2] * normal_L[i, 1] + R_L_B[2, 2] * normal_L[i, 2]
-        px, py, pz = points_B[i, 0], points_B[i, 1], points_B[i, 2]
-        J[0], J[1], J[2] = py * nz - pz * ny, pz * nx - px * nz, px * ny - py * nx
-        J[3], J[4], J[5] = nx, ny, nz
+        J[0], J[1], J[2], J[3], J[4], J[5] = _jacobian_row(points_B, normal_L, R_L_B, i)
         w = weight[i]
         wr = w * residual[i]
         for a in range(6):
@@ -199,11 +206,7 @@ def localizability(
     rotation axis and n_B for a translation axis (see ``degeneracy.analyse``)."""
     out = np.zeros(6)
     for i in range(points_B.shape[0]):
-        nx = R_L_B[0, 0] * normal_L[i, 0] + R_L_B[1, 0] * normal_L[i, 1] + R_L_B[2, 0] * normal_L[i, 2]
-        ny = R_L_B[0, 1] * normal_L[i, 0] + R_L_B[1, 1] * normal_L[i, 1] + R_L_B[2, 1] * normal_L[i, 2]
-        nz = R_L_B[0, 2] * normal_L[i, 0] + R_L_B[1, 2] * normal_L[i, 1] + R_L_B[2, 2] * normal_L[i, 2]
-        px, py, pz = points_B[i, 0], points_B[i, 1], points_B[i, 2]
-        mx, my, mz = py * nz - pz * ny, pz * nx - px * nz, px * ny - py * nx
+        mx, my, mz, nx, ny, nz = _jacobian_row(points_B, normal_L, R_L_B, i)
         s = 1.0 / max(math.sqrt(mx * mx + my * my + mz * mz), 1e-9)
         mx, my, mz = mx * s, my * s, mz * s
         w = weight[i]
