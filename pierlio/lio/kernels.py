@@ -1,18 +1,18 @@
-"""The front end's per-point loops, compiled (numba): the plane fit of every matched scan point and the
-per-point deskew blend.
+"""The front end's per-point loops, compiled (numba): the plane fit of every matched scan point, the
+residuals, weights and normal equations of the point-to-plane matches, the localizability count, the deskew
+blend and the range crop of a sweep.
 
-Both were numpy already, but on arrays of a few hundred rows (the plane fit) numpy's fixed cost per call is
-most of the time: fitting 230 points cost 1.25 ms per scan on top of the KD-tree query, in ~50 array calls of
-20-30 us each. The same arithmetic in one compiled pass takes microseconds. The deskew blend over a 28k-point
-sweep was memory-bound numpy (eight rows of products per point, then a transpose); one pass per point reads
-each point once.
+They were numpy already, but on arrays of a few hundred rows (the matches) numpy's fixed cost per call is most
+of the time: fitting 230 points cost 1.25 ms per scan on top of the KD-tree query, in ~50 array calls of 20-30
+us each; the same arithmetic in one compiled pass takes microseconds. Over a 28k-point sweep (the deskew
+blend, the crop) one pass per point replaces several memory-bound passes and their temporaries.
 
-The numpy versions stay beside them as their specification: ``planes.smallest_eigen`` (tested against LAPACK)
-and the tests' own reference blend. The compiled functions follow the same formulas operation for operation,
-so results agree to rounding (the tests hold them to 1e-12).
+Their specification is numpy written from the same formulas: ``planes.smallest_eigen`` (tested against
+LAPACK), ``PlaneMatches.jacobian`` and the references in tests/lio/test_kernels.py, which hold the kernels to
+rounding (1e-9 to 1e-12).
 
 ``cache=True`` stores the machine code beside this file (or in numba's user cache where the package is not
-writable): the first run on a fresh machine compiles for a few seconds, later runs load it.
+writable): the first run on a fresh machine compiles for about 6 s, later runs load it.
 """
 
 from __future__ import annotations
