@@ -7,8 +7,8 @@ of the time: fitting 230 points cost 1.25 ms per scan on top of the KD-tree quer
 us each; the same arithmetic in one compiled pass takes microseconds. Over a 28k-point sweep (the deskew
 blend, the crop) one pass per point replaces several memory-bound passes and their temporaries.
 
-Their specification is numpy written from the same formulas: ``planes.smallest_eigen`` (tested against
-LAPACK), ``PlaneMatches.jacobian`` and the references in tests/lio/test_kernels.py, which hold the kernels to
+Their specification is LAPACK for the eigen solution and numpy written from the same formulas for the rest
+(``PlaneMatches.jacobian``, the references in tests/lio/test_kernels.py): the tests hold the kernels to
 rounding (1e-9 to 1e-12).
 
 ``cache=True`` stores the machine code beside this file (or in numba's user cache where the package is not
@@ -29,11 +29,16 @@ BoolArray = npt.NDArray[np.bool_]
 
 
 @njit(cache=True, nogil=True)
-def _eigen3(
+def smallest_eigen(
     c00: float, c11: float, c22: float, c01: float, c02: float, c12: float
 ) -> tuple[float, float, float, float, float]:
     """(smallest eigenvalue, middle eigenvalue, unit eigenvector of the smallest) of one symmetric 3x3
-    matrix: ``planes.smallest_eigen`` for one matrix (its docstring has the method)."""
+    matrix, in closed form (LAPACK spends microseconds per matrix, and a scan has hundreds).
+
+    Eigenvalues by the trigonometric solution of the characteristic cubic; the eigenvector as the largest
+    cross product of two rows of C - lambda_min I (those rows span the other two eigenvectors). Accurate
+    when lambda_min is separated from lambda_mid, which the plane test requires anyway. With all three
+    eigenvalues equal (a cluster of one repeated point) any angle will do."""
     q = (c00 + c11 + c22) / 3.0
     p1 = c01 * c01 + c02 * c02 + c12 * c12
     d0, d1, d2 = c00 - q, c11 - q, c22 - q
@@ -63,7 +68,6 @@ def _eigen3(
 
 @njit(cache=True, nogil=True)
 def fit_planes(
-    q_L: FloatArray,
     idx: IntArray,
     dist: FloatArray,
     map_points: FloatArray,
@@ -71,16 +75,15 @@ def fit_planes(
     max_rms_m: float,
     min_spread_ratio: float,
     min_spread_m: float,
-) -> tuple[BoolArray, FloatArray, FloatArray, FloatArray]:
-    """For each placed scan point (``q_L``, (n, 3)) with its k nearest map points (``idx``, ``dist`` as a
-    KD-tree query returns them, a missing neighbour at infinite distance): (found a plane, centroid, unit
-    normal, signed residual). A plane needs all k neighbours found, the nearest within ``max_distance_m``,
-    a patch thinner than ``max_rms_m`` and spread in two directions (see ``planes.match_planes``)."""
+) -> tuple[BoolArray, FloatArray, FloatArray]:
+    """For each placed scan point, given its k nearest map points (``idx``, ``dist`` (n, k) as a KD-tree
+    query returns them, a missing neighbour at infinite distance): (found a plane, centroid, unit normal).
+    A plane needs all k neighbours found, the nearest within ``max_distance_m``, a patch thinner than
+    ``max_rms_m`` and spread in two directions (see ``planes.match_planes``)."""
     n, k = idx.shape
     ok = np.zeros(n, dtype=np.bool_)
     centroid = np.zeros((n, 3))
     normal = np.zeros((n, 3))
-    residual = np.zeros(n)
     for i in range(n):
         if not (math.isfinite(dist[i, k - 1]) and dist[i, 0] <= max_distance_m):
             continue
@@ -101,7 +104,7 @@ def fit_planes(
             s01 += x * y
             s02 += x * z
             s12 += y * z
-        lam_min, lam_mid, nx, ny, nz = _eigen3(s00 / k, s11 / k, s22 / k, s01 / k, s02 / k, s12 / k)
+        lam_min, lam_mid, nx, ny, nz = smallest_eigen(s00 / k, s11 / k, s22 / k, s01 / k, s02 / k, s12 / k)
         thin = math.sqrt(lam_min) <= max_rms_m
         spread = lam_mid >= min_spread_ratio * min_spread_ratio * lam_min and lam_mid >= min_spread_m * min_spread_m
         if not (thin and spread):
@@ -109,8 +112,7 @@ def fit_planes(
         ok[i] = True
         centroid[i, 0], centroid[i, 1], centroid[i, 2] = cx, cy, cz
         normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
-        residual[i] = (q_L[i, 0] - cx) * nx + (q_L[i, 1] - cy) * ny + (q_L[i, 2] - cz) * nz
-    return ok, centroid, normal, residual
+    return ok, centroid, normal
 
 
 @njit(cache=True, nogil=True)
@@ -140,7 +142,7 @@ def plane_residuals(
     points_B: FloatArray, centroid_L: FloatArray, normal_L: FloatArray, T_L_B: FloatArray, scale_m: float
 ) -> tuple[FloatArray, FloatArray]:
     """(signed point-to-plane residual n_L . (T_L_B p - c), its Geman-McClure weight at ``scale_m``) per
-    point-plane pair (see ``planes.robust_weight``)."""
+    point-plane pair: 1 at zero, 1/4 at one scale, ~0 for a far outlier."""
     n = points_B.shape[0]
     residual = np.empty(n)
     weight = np.empty(n)
@@ -249,7 +251,7 @@ def warm_up() -> None:
     z3, z1 = np.zeros((0, 3)), np.zeros(0)
     within_range(z3, 0.0, 1.0)
     within_range(z3.astype(np.float32), 0.0, 1.0)  # sweeps decoded as float32
-    fit_planes(z3, np.zeros((0, 6), dtype=np.int64), np.zeros((0, 6)), z3, 1.0, 1.0, 1.0, 1.0)
+    fit_planes(np.zeros((0, 6), dtype=np.int64), np.zeros((0, 6)), z3, 1.0, 1.0, 1.0, 1.0)
     blend(z3, np.zeros(0, dtype=np.int64), 0, 1, np.zeros((2, 3, 3)), np.zeros((2, 3)))
     plane_residuals(z3, z3, z3, np.eye(4), 1.0)
     plane_normal_equations(z3, z3, np.eye(3), z1, z1)

@@ -79,14 +79,22 @@ class PlaneMatches:
         n_B = self.normals_B
         return np.hstack([so3.cross(self.points_B, n_B), n_B])
 
+    @staticmethod
+    def pairs(
+        points_B: FloatArray, centroid_L: FloatArray, normal_L: FloatArray, T_L_B: FloatArray, point_sigma_m: float,
+        queried: int, lever_m: float = 0.0,
+    ) -> PlaneMatches:  # fmt: skip
+        """Point-plane pairs evaluated at T_L_B: residuals, and their Geman-McClure weights at
+        ``point_sigma_m`` (1 at zero, 1/4 at one sigma, ~0 for a far outlier)."""
+        T = np.ascontiguousarray(T_L_B, dtype=np.float64)
+        residual, weight = kernels.plane_residuals(points_B, centroid_L, normal_L, T, point_sigma_m)
+        return PlaneMatches(points_B, centroid_L, normal_L, T[:3, :3].copy(), residual, weight, queried, lever_m)
+
     def at(self, T_L_B: FloatArray, point_sigma_m: float) -> PlaneMatches:
         """The same point-plane pairs with residuals and weights at another pose."""
-        T = np.ascontiguousarray(T_L_B, dtype=np.float64)
-        residual, weight = kernels.plane_residuals(self.points_B, self.centroid_L, self.normal_L, T, point_sigma_m)
-        return PlaneMatches(
-            self.points_B, self.centroid_L, self.normal_L, T[:3, :3].copy(), residual, weight, self.queried,
-            self.lever_m,
-        )  # fmt: skip
+        return PlaneMatches.pairs(
+            self.points_B, self.centroid_L, self.normal_L, T_L_B, point_sigma_m, self.queried, self.lever_m
+        )
 
 
 def match_planes(
@@ -100,44 +108,10 @@ def match_planes(
         return PlaneMatches.none(points_B.shape[0])
     q_L = points_B @ T_L_B[:3, :3].T + T_L_B[:3, 3]
     dist, idx = tree.query(q_L, k=k, distance_upper_bound=params.max_neighbour_distance_m, workers=1)
-    found, centroid, normal, residual = kernels.fit_planes(
-        q_L, idx, dist, map_points, max_distance_m, params.max_plane_rms_m, _MIN_SPREAD_RATIO, _MIN_SPREAD_M
+    found, centroid, normal = kernels.fit_planes(
+        idx, dist, map_points, max_distance_m, params.max_plane_rms_m, _MIN_SPREAD_RATIO, _MIN_SPREAD_M
     )
-    return PlaneMatches(
-        np.ascontiguousarray(points_B[found]), centroid[found], normal[found], T_L_B[:3, :3].copy(),
-        residual[found], robust_weight(residual[found], params.point_sigma_m), points_B.shape[0],
+    return PlaneMatches.pairs(
+        np.ascontiguousarray(points_B[found]), centroid[found], normal[found], T_L_B, params.point_sigma_m,
+        points_B.shape[0],
     )  # fmt: skip
-
-
-def smallest_eigen(C: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(smallest eigenvalue, middle eigenvalue, unit eigenvector of the smallest) of symmetric 3x3 matrices
-    (m, 3, 3), in closed form: batched LAPACK spends microseconds per matrix, and a scan has hundreds.
-
-    Eigenvalues by the trigonometric solution of the characteristic cubic; the eigenvector as the largest
-    cross product of two rows of C - lambda_min I (those rows span the other two eigenvectors). Accurate
-    when lambda_min is separated from lambda_mid, which the plane test requires anyway."""
-    a00, a11, a22 = C[:, 0, 0], C[:, 1, 1], C[:, 2, 2]
-    a01, a02, a12 = C[:, 0, 1], C[:, 0, 2], C[:, 1, 2]
-    q = (a00 + a11 + a22) / 3.0
-    p1 = a01 * a01 + a02 * a02 + a12 * a12
-    d0, d1, d2 = a00 - q, a11 - q, a22 - q
-    p = np.sqrt(np.maximum((d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1) / 6.0, 0.0))
-    det = d0 * (d1 * d2 - a12 * a12) - a01 * (a01 * d2 - a12 * a02) + a02 * (a01 * a12 - d1 * a02)
-    spread = p > 1e-12  # else all three eigenvalues equal q (a point cluster): any phi will do
-    ps = np.where(spread, p, 1.0)
-    phi = np.arccos(np.clip(np.where(spread, det / (2.0 * ps**3), 0.0), -1.0, 1.0)) / 3.0
-    lam_max = q + 2.0 * p * np.cos(phi)
-    lam_min = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
-    lam_mid = 3.0 * q - lam_max - lam_min
-    M = C - lam_min[:, None, None] * np.eye(3)
-    crosses = np.stack([so3.cross(M[:, 0], M[:, 1]), so3.cross(M[:, 0], M[:, 2]), so3.cross(M[:, 1], M[:, 2])])
-    norms = np.sqrt(np.einsum("cmi,cmi->cm", crosses, crosses))  # (3, m)
-    best = np.argmax(norms, axis=0)
-    rows = np.arange(C.shape[0])
-    normal = crosses[best, rows] / np.maximum(norms[best, rows], 1e-300)[:, None]
-    return np.maximum(lam_min, 0.0), lam_mid, np.asarray(normal, dtype=np.float64)
-
-
-def robust_weight(residual_m: FloatArray, scale_m: float) -> FloatArray:
-    """Geman-McClure: 1 at zero, 1/4 at one scale, ~0 for a far outlier."""
-    return np.asarray(1.0 / (1.0 + (residual_m / scale_m) ** 2) ** 2, dtype=np.float64)

@@ -8,9 +8,9 @@ from scipy.spatial import cKDTree
 
 from pierlio.fusion.preintegration import ImuBias
 from pierlio.lio import degeneracy as dg
-from pierlio.lio import so3
+from pierlio.lio import kernels, so3
 from pierlio.lio.deskew import crop, deskew, reference_time_ns
-from pierlio.lio.planes import PlaneMatches, match_planes, smallest_eigen
+from pierlio.lio.planes import PlaneMatches, match_planes
 from pierlio.lio.propagation import Strapdown
 from pierlio.lio.registration import FrontendParams, ScanToMap
 from tests.lio.scenes import pose, scan_at, scene_points
@@ -33,19 +33,25 @@ def _report(end_wall: bool, seed: int = 0) -> tuple[dg.DegeneracyReport, np.ndar
     return report, T
 
 
+def _smallest_eigen(C: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rows = [kernels.smallest_eigen(c[0, 0], c[1, 1], c[2, 2], c[0, 1], c[0, 2], c[1, 2]) for c in C]
+    out = np.array(rows)
+    return out[:, 0], out[:, 1], out[:, 2:]
+
+
 def test_the_closed_form_plane_fit_matches_lapack() -> None:
     rng = np.random.default_rng(3)
     patches = rng.normal(size=(500, 6, 3)) * np.array([0.5, 0.2, 0.01])  # thin patches, random orientation
     patches = np.einsum("nij,nkj->nki", np.linalg.qr(rng.normal(size=(500, 3, 3)))[0], patches)
     centred = patches - patches.mean(axis=1, keepdims=True)
     C = np.einsum("nki,nkj->nij", centred, centred) / 6
-    lam_min, lam_mid, normal = smallest_eigen(C)
+    lam_min, lam_mid, normal = _smallest_eigen(C)
     evals, evecs = np.linalg.eigh(C)
     np.testing.assert_allclose(lam_min, evals[:, 0], atol=1e-12)
     np.testing.assert_allclose(lam_mid, evals[:, 1], atol=1e-12)
     np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", normal, evecs[:, :, 0])), 1.0, atol=1e-9)
     # Exact planes and repeated points do not break it (the latter is then refused as no plane).
-    lam_min, lam_mid, normal = smallest_eigen(np.stack([np.diag([1.0, 2.0, 0.0]), np.zeros((3, 3))]))
+    lam_min, lam_mid, normal = _smallest_eigen(np.stack([np.diag([1.0, 2.0, 0.0]), np.zeros((3, 3))]))
     np.testing.assert_allclose(np.abs(normal[0]), [0.0, 0.0, 1.0], atol=1e-12)
     assert np.all(np.isfinite(normal)) and lam_mid[1] == 0.0
 

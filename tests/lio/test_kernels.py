@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from pierlio.lio import kernels, so3
-from pierlio.lio.planes import PlaneMatches, PlaneParams, match_planes, robust_weight, smallest_eigen
+from pierlio.lio.planes import PlaneMatches, PlaneParams, match_planes
 from tests.lio.scenes import pose
 
 
@@ -30,13 +30,14 @@ def test_the_plane_fit_matches_numpy() -> None:
     q_L = scan @ T[:3, :3].T + T[:3, 3]
     params = PlaneParams()
     dist, idx = cKDTree(map_points).query(q_L, k=params.neighbours, distance_upper_bound=1.5)
-    found, centroid, normal, residual = kernels.fit_planes(q_L, idx, dist, map_points, 0.5, 0.05, 2.0, 1e-3)
-    # The reference: every point with all its neighbours, fitted by numpy's batched arithmetic.
+    found, centroid, normal = kernels.fit_planes(idx, dist, map_points, 0.5, 0.05, 2.0, 1e-3)
+    # The reference: every point with all its neighbours, fitted by LAPACK.
     ok = np.isfinite(dist[:, -1]) & (dist[:, 0] <= 0.5)
     nb = map_points[idx[ok]]
     c = nb.mean(axis=1)
     d = nb - c[:, None, :]
-    lam_min, lam_mid, n = smallest_eigen(np.einsum("mki,mkj->mij", d, d) / params.neighbours)
+    evals, evecs = np.linalg.eigh(np.einsum("mki,mkj->mij", d, d) / params.neighbours)
+    lam_min, lam_mid, n = np.maximum(evals[:, 0], 0.0), evals[:, 1], evecs[:, :, 0]
     plane = (np.sqrt(lam_min) <= 0.05) & (lam_mid >= 4.0 * lam_min) & (lam_mid >= 1e-6)
     expected = np.zeros(scan.shape[0], dtype=bool)
     expected[np.flatnonzero(ok)[plane]] = True
@@ -45,7 +46,14 @@ def test_the_plane_fit_matches_numpy() -> None:
     assert not found[-5:].any() and not found[-55:-5].any()
     np.testing.assert_allclose(centroid[found], c[plane], atol=1e-12)
     np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", normal[found], n[plane])), 1.0, atol=1e-9)
-    np.testing.assert_allclose(residual[found], np.einsum("ij,ij->i", q_L[found] - c[plane], normal[found]), atol=1e-12)
+    # match_planes keeps exactly these pairs, with their residuals at the pose.
+    m = match_planes(scan, T, cKDTree(map_points), map_points, 0.5, params)
+    np.testing.assert_array_equal(m.points_B, scan[found])
+    np.testing.assert_allclose(m.residual_m, np.einsum("ij,ij->i", q_L[found] - c[plane], normal[found]), atol=1e-12)
+
+
+def _geman_mcclure(residual_m: np.ndarray, scale_m: float) -> np.ndarray:
+    return np.asarray(1.0 / (1.0 + (residual_m / scale_m) ** 2) ** 2)
 
 
 def _matches(seed: int) -> PlaneMatches:
@@ -61,7 +69,7 @@ def test_the_residuals_and_normal_equations_match_the_jacobian() -> None:
     q_L = m.points_B @ T[:3, :3].T + T[:3, 3]
     r = np.einsum("ij,ij->i", q_L - m.centroid_L, m.normal_L)
     np.testing.assert_allclose(at.residual_m, r, atol=1e-12)
-    np.testing.assert_allclose(at.weight, robust_weight(r, 0.03), atol=1e-12)
+    np.testing.assert_allclose(at.weight, _geman_mcclure(r, 0.03), atol=1e-12)
     J = at.jacobian()
     np.testing.assert_allclose(at.hessian_w, (J * at.weight[:, None]).T @ J, rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(at.gradient_w, J.T @ (at.weight * at.residual_m), rtol=1e-12, atol=1e-12)
