@@ -1,4 +1,4 @@
-"""The local map in L: kiss-icp's voxel hash map, plus a cached array copy and KD-tree for plane fitting.
+"""The local map in L: kiss-icp's voxel hash map, plus a cached array copy and neighbour index for plane fitting.
 
 kiss-icp's map keeps at most ``max_points_per_voxel`` points per voxel (spread at least
 voxel_size / sqrt(max_points_per_voxel) apart) and forgets voxels farther than ``max_distance_m`` from
@@ -11,10 +11,10 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 from kiss_icp.mapping import VoxelHashMap
-from scipy.spatial import cKDTree
 
 from pierlio.core.errors import ConfigError
 from pierlio.lio import so3
+from pierlio.lio.neighbours import GridIndex
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -27,12 +27,15 @@ class LocalMap:
         max_points_per_voxel: int,
         tree_refresh_updates: int = 1,
         tree_refresh_change: float = 0.0,
+        neighbour_radius_m: float = 1.5,
     ) -> None:
         if voxel_size_m <= 0 or max_distance_m <= voxel_size_m or max_points_per_voxel < 1:
             raise ConfigError(
                 f"local map: voxel size {voxel_size_m} m, max distance {max_distance_m} m and "
                 f"{max_points_per_voxel} points per voxel (need 0 < voxel < distance, at least one point)"
             )
+        if not neighbour_radius_m > 0:
+            raise ConfigError(f"local map: neighbour_radius_m must be positive, got {neighbour_radius_m}")
         if tree_refresh_updates < 1:
             raise ConfigError(f"local map: tree_refresh_updates must be at least 1, got {tree_refresh_updates}")
         if not 0.0 <= tree_refresh_change < 1.0:
@@ -41,8 +44,9 @@ class LocalMap:
         self.voxel_map = VoxelHashMap(voxel_size_m, max_distance_m, max_points_per_voxel)
         self._refresh = tree_refresh_updates
         self._refresh_change = tree_refresh_change
+        self._radius = neighbour_radius_m
         self._points: FloatArray | None = None
-        self._index: tuple[cKDTree, FloatArray] | None = None
+        self._index: tuple[GridIndex, FloatArray] | None = None
         self._updates_since_index = 0
 
     def empty(self) -> bool:
@@ -64,21 +68,21 @@ class LocalMap:
             self._points = np.asarray(self.voxel_map.point_cloud(), dtype=np.float64).reshape(-1, 3)
         return self._points
 
-    def plane_index(self) -> tuple[cKDTree, FloatArray]:
-        """A KD-tree and the points it indexes. Rebuilt when the map's point count has changed by more than
+    def plane_index(self) -> tuple[GridIndex, FloatArray]:
+        """A neighbour index (cells of ``neighbour_radius_m``, the plane fit's search radius) and the points
+        it indexes. Rebuilt when the map's point count has changed by more than
         ``tree_refresh_change`` of the indexed count, and at least every ``tree_refresh_updates`` map
         updates. Plane fitting tolerates a map a few scans old (the surfaces do not move); what it does
-        not tolerate is a young map's tree (most planes missing: 0.17 m errors in the first scans), and a
-        young map is one whose count still changes. The build is the front end's largest numpy cost.
-        Unbalanced and uncompacted: twice as fast to build, the few hundred queries per scan barely notice."""
+        not tolerate is a young map's index (most planes missing: 0.17 m errors in the first scans), and a
+        young map is one whose count still changes."""
         if self._index is None or self._stale(self._index[1].shape[0]):
             points = self.points()
-            self._index = (cKDTree(points, leafsize=32, balanced_tree=False, compact_nodes=False), points)
+            self._index = (GridIndex(points, self._radius), points)
             self._updates_since_index = 0
         return self._index
 
     def _stale(self, indexed: int) -> bool:
-        """Is a tree over ``indexed`` points too old, or has the map's count moved too far from it?"""
+        """Is an index over ``indexed`` points too old, or has the map's count moved too far from it?"""
         if self._updates_since_index == 0:
             return False
         changed = abs(self.points().shape[0] - indexed) > self._refresh_change * indexed

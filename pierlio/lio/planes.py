@@ -11,19 +11,27 @@ The per-point arithmetic (the fit, the residuals, the normal equations) runs com
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 from pydantic import Field
-from scipy.spatial import cKDTree
 
 from pierlio.core.model import StrictModel
 from pierlio.lio import kernels, so3
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
 
 _MIN_SPREAD_RATIO = 2.0  # a patch's in-plane spread (sqrt of its middle eigenvalue) over its thickness
 _MIN_SPREAD_M = 1e-3  # and at least this: a cluster of repeated points has no plane
+
+
+class NeighbourIndex(Protocol):
+    """What the plane fit needs of the map's index: cKDTree's query (``neighbours.GridIndex``, or cKDTree)."""
+
+    def query(self, x: FloatArray, k: int, distance_upper_bound: float) -> tuple[FloatArray, IntArray]:
+        """(distances (m, k) ascending, indices (m, k); inf and the point count where none)."""
 
 
 class PlaneParams(StrictModel):
@@ -98,7 +106,7 @@ class PlaneMatches:
 
 
 def match_planes(
-    points_B: FloatArray, T_L_B: FloatArray, tree: cKDTree, map_points: FloatArray, max_distance_m: float,
+    points_B: FloatArray, T_L_B: FloatArray, tree: NeighbourIndex, map_points: FloatArray, max_distance_m: float,
     params: PlaneParams,
 ) -> PlaneMatches:  # fmt: skip
     """Fit a plane to the map's neighbours of each point placed at T_L_B; keep those that found one
@@ -107,7 +115,7 @@ def match_planes(
     if k < 3 or points_B.shape[0] == 0:
         return PlaneMatches.none(points_B.shape[0])
     q_L = points_B @ T_L_B[:3, :3].T + T_L_B[:3, 3]
-    dist, idx = tree.query(q_L, k=k, distance_upper_bound=params.max_neighbour_distance_m, workers=1)
+    dist, idx = tree.query(q_L, k=k, distance_upper_bound=params.max_neighbour_distance_m)
     found, centroid, normal = kernels.fit_planes(
         idx, dist, map_points, max_distance_m, params.max_plane_rms_m, _MIN_SPREAD_RATIO, _MIN_SPREAD_M
     )

@@ -72,10 +72,10 @@ class FrontendParams(StrictModel):
     min_motion_threshold_m: float = Field(0.1, ge=0.0)
     refine: bool = True
     refine_iterations: int = Field(2, ge=1, le=20)
-    # When the plane-fitting KD-tree is rebuilt: once the map's point count has changed by this share since
-    # the last build (a young map grows by more every scan), and at least every so many scans. On os_s9 it
-    # is rebuilt on one scan in 10-15 (1.2 ms per build); rebuilding every scan did not change the ATE in
-    # waves or under the pier (see local_map.py).
+    # When the plane-fitting neighbour index ("tree": a KD-tree once, now neighbours.GridIndex) is rebuilt:
+    # once the map's point count has changed by this share since the last build (a young map grows by more
+    # every scan), and at least every so many scans. On os_s9 it is rebuilt on one scan in 10-15; rebuilding
+    # every scan did not change the ATE in waves or under the pier (see local_map.py).
     tree_refresh_change: float = Field(0.02, ge=0.0, lt=1.0)
     tree_refresh_scans: int = Field(10, ge=1, le=50)
     degeneracy: dg.DegeneracyParams = dg.DegeneracyParams()
@@ -136,7 +136,7 @@ class ScanToMap:
         self.params = params
         self.local_map = LocalMap(
             params.voxel_size_m, params.map_distance_m, params.max_points_per_voxel, params.tree_refresh_scans,
-            params.tree_refresh_change,
+            params.tree_refresh_change, params.degeneracy.planes.max_neighbour_distance_m,
         )  # fmt: skip
         self._icp = Registration(params.max_iterations, params.convergence_criterion, params.max_threads)
         kiss = KISSConfig(
