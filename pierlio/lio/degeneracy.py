@@ -73,7 +73,7 @@ import numpy.typing as npt
 from pydantic import Field
 
 from pierlio.core.model import StrictModel
-from pierlio.lio import kernels, so3
+from pierlio.lio import fixed_size, kernels, so3
 from pierlio.lio.planes import PlaneMatches, PlaneParams
 
 FloatArray = npt.NDArray[np.float64]
@@ -160,10 +160,10 @@ def analyse(matches: PlaneMatches, params: DegeneracyParams) -> DegeneracyReport
     H = information_matrix(matches, params)
     lever = matches.lever_m
     S = np.array([1.0 / lever] * 3 + [1.0] * 3)
-    evals = np.maximum(np.linalg.eigvalsh(H * S[:, None] * S[None, :]), 0.0)
+    evals = np.maximum(fixed_size.eigvalsh(H * S[:, None] * S[None, :]), 0.0)
     directions = np.zeros((6, 6))
-    directions[:3, :3] = np.linalg.eigh(H[:3, :3])[1]
-    directions[3:, 3:] = np.linalg.eigh(H[3:, 3:])[1]
+    directions[:3, :3] = fixed_size.eigh(H[:3, :3])[1]
+    directions[3:, 3:] = fixed_size.eigh(H[3:, 3:])[1]
     localizability = kernels.localizability(
         matches.points_B, matches.normal_L, matches.R_L_B, matches.weight, np.ascontiguousarray(directions[:3, :3]),
         np.ascontiguousarray(directions[3:, 3:]), params.alignment_min,
@@ -213,7 +213,7 @@ def covariance(report: DegeneracyReport, params: DegeneracyParams) -> FloatArray
     if params.degenerate_pose == "registration" and np.count_nonzero(horizontal & report.degenerate_mask) == 1:
         floors[horizontal[report.degenerate_mask]] = 1.0 / params.max_sigma_horizontal_m**2
     H_u = P @ H_u @ P + (D * floors[None, :]) @ D.T
-    evals, V = np.linalg.eigh((H_u + H_u.T) / 2)
+    evals, V = fixed_size.eigh((H_u + H_u.T) / 2)
     cov_u = (V / np.maximum(evals, floor)[None, :]) @ V.T
     return np.asarray(cov_u * S[:, None] * S[None, :], dtype=np.float64)
 
@@ -230,10 +230,10 @@ def subspace_step(matches: PlaneMatches, report: DegeneracyReport) -> FloatArray
     B = None
     if report.degenerate:
         D = report.degenerate_directions
-        evals, V = np.linalg.eigh(np.eye(6) - D @ D.T)
+        evals, V = fixed_size.eigh(np.eye(6) - D @ D.T)
         B = V[:, evals > 0.5]  # orthonormal basis of the localizable subspace
         H_z, g_z = B.T @ H_z @ B, B.T @ g_z
-    h = np.linalg.eigvalsh(H_z)  # symmetric: its condition number from the eigenvalues, not an SVD
+    h = fixed_size.eigvalsh(H_z)  # symmetric: its condition number from the eigenvalues, not an SVD
     if not h[0] > h[-1] * 1e-12:
         return np.zeros(6)
     step_z = np.linalg.solve(H_z, -g_z)

@@ -1,7 +1,7 @@
 """The front end's per-point loops, compiled (numba): the plane fit of every matched scan point, the
 residuals, weights and normal equations of the point-to-plane matches, the localizability count, the deskew
-blend and the range crop of a sweep. (The map's neighbour search is compiled too, in ``neighbours``; ``warm_up``
-loads both.)
+blend and the range crop of a sweep. (The map's neighbour search is compiled too, in ``neighbours``, and the
+small fixed-size maths in ``fixed_size``; ``warm_up`` loads all three.)
 
 They were numpy already, but on arrays of a few hundred rows (the matches) numpy's fixed cost per call is most
 of the time: fitting 230 points cost 1.25 ms per scan on top of the KD-tree query, in ~50 array calls of 20-30
@@ -24,7 +24,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from pierlio.lio import neighbours
+from pierlio.lio import fixed_size, neighbours
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -260,3 +260,4 @@ def warm_up() -> None:
     plane_normal_equations(z3, z3, np.eye(3), z1, z1)
     localizability(z3, z3, np.eye(3), z1, np.eye(3), np.eye(3), 0.5)
     neighbours.warm_up()
+    fixed_size.warm_up()

@@ -19,7 +19,7 @@ import numpy.typing as npt
 
 from pierlio.core.errors import NavError
 from pierlio.fusion.preintegration import ImuBias  # the one bias type, shared with the smoother
-from pierlio.lio import so3
+from pierlio.lio import fixed_size, so3
 from pierlio.lio.imu_buffer import ImuArrays
 
 FloatArray = npt.NDArray[np.float64]
@@ -184,7 +184,7 @@ class Strapdown:
             )
         omega_B = (gyro - bias.gyro_rad_s) @ self.R_B_imu.T
         f_B = (accel - bias.accel_m_s2) @ self.R_B_imu.T - self._lever_terms(knots, omega_B)
-        R = _attitudes(state.R_L_B, omega_B, np.diff(knots) / 1e9)
+        R = fixed_size.chain_attitudes(state.R_L_B, omega_B, np.diff(knots) / 1e9)
         a_L = np.einsum("nij,nj->ni", R, f_B) + self.gravity_L
         v_L, p_L = _integrate(state.v_L, state.p_L, a_L, np.diff(knots) / 1e9)
         return ImuTrajectory(knots, R, p_L, v_L, omega_B, a_L, extrapolated)
@@ -213,16 +213,6 @@ def _knots(imu: ImuArrays, t0_ns: int, t1_ns: int) -> tuple[IntArray, FloatArray
     # A reading held past either end of the samples is an extrapolation; report the longer one.
     extrapolated = max(int(t1_ns - t[-1]), int(t[0] - t0_ns), 0)
     return knots, gyro, accel, extrapolated
-
-
-def _attitudes(R0: FloatArray, omega_B: FloatArray, dt_s: FloatArray) -> FloatArray:
-    """(m, 3, 3) attitude at each knot by the trapezoid rate over each interval."""
-    steps = so3.exp_so3((omega_B[:-1] + omega_B[1:]) / 2 * dt_s[:, None])
-    R = np.empty((omega_B.shape[0], 3, 3))
-    R[0] = R0
-    for k in range(steps.shape[0]):
-        R[k + 1] = R[k] @ steps[k]
-    return R
 
 
 def _integrate(v0: FloatArray, p0: FloatArray, a_L: FloatArray, dt_s: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -12,10 +12,12 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from pierlio.lio import fixed_size
+
 FloatArray = npt.NDArray[np.float64]
 
 _SMALL_ANGLE_RAD = 1e-6  # below this the logarithm's series is exact to double precision
-_SERIES_MAX_ANGLE_RAD = 0.05  # the sin/cos series to t^4 is exact to 3e-12 below this
+_SERIES_MAX_ANGLE_RAD = fixed_size.SERIES_MAX_ANGLE_RAD
 
 
 def _sin_coefficients(theta2: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -55,18 +57,6 @@ def rotate(rotvec: FloatArray, vectors: FloatArray) -> FloatArray:
     return np.asarray(vectors + a[..., None] * wxv + b[..., None] * cross(rotvec, wxv), dtype=np.float64)
 
 
-def _scalar_coefficients(theta2: float) -> tuple[float, float, float]:
-    """sin(t)/t, (1 - cos t)/t^2, (t - sin t)/t^3 of one angle from t^2, in floats: a single pose's
-    exponential is asked for several times per scan, and numpy's per-call cost is most of it."""
-    if theta2 < _SERIES_MAX_ANGLE_RAD**2:
-        a = 1.0 - theta2 / 6.0 * (1.0 - theta2 / 20.0)
-        b = 0.5 - theta2 / 24.0 * (1.0 - theta2 / 30.0)
-        return a, b, 1.0 / 6.0 - theta2 / 120.0 * (1.0 - theta2 / 42.0)
-    theta = math.sqrt(theta2)
-    s = math.sin(theta)
-    return s / theta, (1.0 - math.cos(theta)) / theta2, (theta - s) / (theta2 * theta)
-
-
 def _skew_one(x: float, y: float, z: float) -> FloatArray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
@@ -75,10 +65,7 @@ def exp_so3(rotvec: FloatArray) -> FloatArray:
     """(..., 3, 3) rotation matrices of rotation vectors (..., 3)."""
     rotvec = np.asarray(rotvec, dtype=np.float64)
     if rotvec.shape == (3,):
-        x, y, z = (float(c) for c in rotvec)
-        a1, b1, _ = _scalar_coefficients(x * x + y * y + z * z)
-        K1 = _skew_one(x, y, z)
-        return np.asarray(np.eye(3) + a1 * K1 + b1 * (K1 @ K1), dtype=np.float64)
+        return fixed_size.exp_so3(rotvec)  # one rotation: compiled, numpy's per-call cost is all of it
     a, b = _sin_coefficients(_norm2(rotvec))
     K = skew(rotvec)
     eye = np.broadcast_to(np.eye(3), K.shape)
@@ -127,15 +114,8 @@ def exp_se3_apply(xi: FloatArray, points: FloatArray) -> FloatArray:
 
 
 def exp_se3(xi: FloatArray) -> FloatArray:
-    """(4, 4) the rigid transform Exp(xi) of one twist (6,) = [omega, rho]."""
-    x, y, z = (float(c) for c in xi[:3])
-    a, b, c = _scalar_coefficients(x * x + y * y + z * z)
-    K = _skew_one(x, y, z)
-    K2 = K @ K
-    T = np.eye(4)
-    T[:3, :3] += a * K + b * K2
-    T[:3, 3] = (np.eye(3) + b * K + c * K2) @ np.asarray(xi[3:], dtype=np.float64)
-    return T
+    """(4, 4) the rigid transform Exp(xi) of one twist (6,) = [omega, rho] (compiled: ``fixed_size``)."""
+    return fixed_size.exp_se3(np.asarray(xi, dtype=np.float64).reshape(6))
 
 
 def log_se3(T: FloatArray) -> FloatArray:
@@ -171,11 +151,9 @@ def transform(R: FloatArray, p: FloatArray) -> FloatArray:
 
 
 def project_to_so3(R: FloatArray) -> FloatArray:
-    """The nearest rotation matrix (SVD), to remove rounding drift after many products."""
-    U, _, Vt = np.linalg.svd(R)
-    D = np.eye(3)
-    D[2, 2] = np.sign(np.linalg.det(U @ Vt))
-    return np.asarray(U @ D @ Vt, dtype=np.float64)
+    """The nearest rotation matrix (SVD; compiled: ``fixed_size``), to remove rounding drift after many
+    products."""
+    return fixed_size.project_to_so3(R)
 
 
 def orthonormalized(T: FloatArray) -> FloatArray:
