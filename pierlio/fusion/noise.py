@@ -16,6 +16,8 @@ from pierlio.fusion.params import RobustKernel
 
 FloatArray = npt.NDArray[np.float64]
 _ROTATION_TOL = 1e-6
+_EYE3 = np.eye(3)
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 _SYMMETRY_TOL = 1e-9
 # Smallest eigenvalue relative to the largest: below this a covariance is singular in double precision.
 _CONDITION_FLOOR = 1e-14
@@ -29,9 +31,11 @@ def check_transform(T: npt.ArrayLike, what: str) -> FloatArray:
     if not np.all(np.isfinite(M)):
         raise FusionError(f"{what}: transform has non-finite entries")
     R = M[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=_ROTATION_TOL) or np.linalg.det(R) < 0.0:
+    # np.allclose's test (|a - b| <= atol + 1e-5 |b|) written out: allclose itself cost ~20x the arithmetic,
+    # and every pose entering the graph passes here.
+    if not (np.abs(R.T @ R - _EYE3) <= _ROTATION_TOL + 1e-5 * _EYE3).all() or np.linalg.det(R) < 0.0:
         raise FusionError(f"{what}: the upper-left 3x3 block is not a rotation")
-    if not np.allclose(M[3], [0.0, 0.0, 0.0, 1.0]):
+    if not (np.abs(M[3] - _LAST_ROW) <= 1e-8 + 1e-5 * _LAST_ROW).all():
         raise FusionError(f"{what}: the last row must be [0, 0, 0, 1]")
     return M
 
