@@ -60,8 +60,12 @@ def _exp_so3(x: float, y: float, z: float) -> FloatArray:
 def _exp_se3(xi: FloatArray) -> FloatArray:
     """V = I + b K + c K^2 for the translation."""
     x, y, z = xi[0], xi[1], xi[2]
+    R = np.empty((3, 3))
+    _, b, c = _exp_into(R, x, y, z)
     T = np.eye(4)
-    _, b, c = _exp_into(T[:3, :3], x, y, z)
+    for i in range(3):
+        for j in range(3):
+            T[i, j] = R[i, j]
     r0, r1, r2 = xi[3], xi[4], xi[5]
     # K rho and K^2 rho = w (w . rho) - |w|^2 rho
     k0, k1, k2 = y * r2 - z * r1, z * r0 - x * r2, x * r1 - y * r0
@@ -76,7 +80,9 @@ def _exp_se3(xi: FloatArray) -> FloatArray:
 def _chain_attitudes(R0: FloatArray, omega_B: FloatArray, dt_s: FloatArray) -> FloatArray:
     m = omega_B.shape[0]
     R = np.empty((m, 3, 3))
-    R[0] = R0
+    for i in range(3):
+        for j in range(3):
+            R[0, i, j] = R0[i, j]
     step = np.empty((3, 3))
     for k in range(m - 1):
         h = 0.5 * dt_s[k]
@@ -91,8 +97,11 @@ def _chain_attitudes(R0: FloatArray, omega_B: FloatArray, dt_s: FloatArray) -> F
 @njit(cache=True, nogil=True)
 def _project_to_so3(R: FloatArray) -> FloatArray:
     U, _, Vt = np.linalg.svd(R)
-    UVt = U @ Vt
-    d = np.sign(np.linalg.det(UVt))
+    M = U @ Vt
+    # det(U V^T) by the triple product of its rows (an orthogonal matrix: +-1, no LU needed)
+    det = (M[0, 0] * (M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]) - M[0, 1] * (M[1, 0] * M[2, 2] - M[1, 2] * M[2, 0])
+           + M[0, 2] * (M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]))  # fmt: skip
+    d = np.sign(det)
     for i in range(3):
         U[i, 2] *= d
     R_out: FloatArray = U @ Vt

@@ -13,7 +13,8 @@ Their specification is LAPACK for the eigen solution and numpy written from the 
 rounding (1e-9 to 1e-12).
 
 ``cache=True`` stores the machine code beside this file (or in numba's user cache where the package is not
-writable): the first run on a fresh machine compiles for about 6 s, later runs load it.
+writable): the first run on a fresh machine compiles for about 16 s (with ``neighbours`` and ``fixed_size``), later
+runs load it.
 """
 
 from __future__ import annotations
