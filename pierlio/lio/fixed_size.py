@@ -97,15 +97,18 @@ def _chain_attitudes(R0: FloatArray, omega_B: FloatArray, dt_s: FloatArray) -> F
 @njit(cache=True, nogil=True)
 def _project_to_so3(R: FloatArray) -> FloatArray:
     U, _, Vt = np.linalg.svd(R)
-    M = U @ Vt
+    M: FloatArray = U @ Vt
     # det(U V^T) by the triple product of its rows (an orthogonal matrix: +-1, no LU needed)
     det = (M[0, 0] * (M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]) - M[0, 1] * (M[1, 0] * M[2, 2] - M[1, 2] * M[2, 0])
            + M[0, 2] * (M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]))  # fmt: skip
+    if det > 0.0:
+        return M
+    # A reflection: flip the weakest axis, U diag(1, 1, sign(det)) V^T = U V^T - (1 - sign(det)) u3 v3^T.
     d = np.sign(det)
     for i in range(3):
-        U[i, 2] *= d
-    R_out: FloatArray = U @ Vt
-    return R_out
+        for j in range(3):
+            M[i, j] -= (1.0 - d) * U[i, 2] * Vt[2, j]
+    return M
 
 
 @njit(cache=True, nogil=True)
@@ -134,7 +137,7 @@ def exp_so3(omega: npt.ArrayLike) -> FloatArray:
 
 def exp_se3(xi: npt.ArrayLike) -> FloatArray:
     """(4, 4) Exp(xi) of one twist (6,) = [omega, rho]: [[Exp(omega), V(omega) rho], [0, 1]]."""
-    return np.asarray(_exp_se3(_c(xi)), dtype=np.float64)
+    return np.asarray(_exp_se3(_c(xi).reshape(6)), dtype=np.float64)
 
 
 def chain_attitudes(R0: npt.ArrayLike, omega_B: npt.ArrayLike, dt_s: npt.ArrayLike) -> FloatArray:

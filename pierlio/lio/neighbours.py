@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from pierlio.core.errors import ConfigError
+from pierlio.core.errors import ConfigError, NavError
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -144,7 +144,7 @@ class GridIndex:
         if not cell_m > 0 or not math.isfinite(cell_m):
             raise ConfigError(f"grid index: the cell size must be a positive number of metres, got {cell_m}")
         if not np.isfinite(pts.sum()):
-            raise ConfigError("grid index: the points must be finite")
+            raise NavError("grid index: the points must be finite")
         self.cell_m = float(cell_m)
         self.n = pts.shape[0]
         self._inv = 1.0 / self.cell_m

@@ -115,7 +115,7 @@ def exp_se3_apply(xi: FloatArray, points: FloatArray) -> FloatArray:
 
 def exp_se3(xi: FloatArray) -> FloatArray:
     """(4, 4) the rigid transform Exp(xi) of one twist (6,) = [omega, rho] (compiled: ``fixed_size``)."""
-    return fixed_size.exp_se3(np.asarray(xi, dtype=np.float64).reshape(6))
+    return fixed_size.exp_se3(xi)
 
 
 def log_se3(T: FloatArray) -> FloatArray:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from pierlio.core.errors import ConfigError
+from pierlio.core.errors import ConfigError, NavError, PierlioError
 from pierlio.lio.neighbours import GridIndex
 
 
@@ -72,7 +72,7 @@ def test_far_from_the_origin_it_still_finds_its_neighbours() -> None:
     [
         (np.zeros((2, 3)), 0.0, 2, 1.0, "cell size"),
         (np.zeros((2, 3)), float("nan"), 2, 1.0, "cell size"),
-        (np.array([[0.0, np.nan, 0.0]]), 1.0, 2, 1.0, "finite"),
+        (np.array([[0.0, np.nan, 0.0]]), 1.0, 2, 1.0, "points must be finite"),
         (np.zeros((2, 3)), 1.0, 0, 1.0, "k must be"),
         (np.zeros((2, 3)), 1.0, 2, -1.0, "distance bound"),
         (np.zeros((2, 3)), 1.0, 2, float("inf"), "distance bound"),
@@ -80,5 +80,7 @@ def test_far_from_the_origin_it_still_finds_its_neighbours() -> None:
     ],
 )
 def test_bad_arguments_are_refused(points: np.ndarray, cell_m: float, k: int, bound_m: float, match: str) -> None:
-    with pytest.raises(ConfigError, match=match):
+    # A bad setting is a ConfigError; a non-finite map point is bad data, a NavError.
+    expected: type[PierlioError] = NavError if "points" in match else ConfigError
+    with pytest.raises(expected, match=match):
         GridIndex(points, cell_m).query(np.zeros((1, 3)), k, bound_m)
