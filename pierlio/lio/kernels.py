@@ -25,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from pierlio.lio import fixed_size, neighbours
+from pierlio.lio import fixed_size, neighbours, voxel_grid
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -262,3 +262,4 @@ def warm_up() -> None:
     localizability(z3, z3, np.eye(3), z1, np.eye(3), np.eye(3), 0.5)
     neighbours.warm_up()
     fixed_size.warm_up()
+    voxel_grid.warm_up()

@@ -20,12 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 from kiss_icp.mapping import VoxelHashMap
 from kiss_icp.registration import Registration
-from kiss_icp.voxelization import voxel_down_sample
 from scipy.spatial import cKDTree
 
 from pierlio.lio import so3
 from pierlio.lio.config import KeyframeParams, LoopParams
 from pierlio.lio.registration import FrontendParams
+from pierlio.lio.voxel_grid import voxel_down_sample
 
 FloatArray = np.ndarray
 
@@ -52,8 +52,8 @@ class LoopCloser:
         the smoother, as the graph keeps learning it."""
         p = np.array(p_L, dtype=np.float64).reshape(3)
         path_m = self.stored[-1].path_m + float(np.linalg.norm(p - self.stored[-1].p_L)) if self.stored else 0.0
-        cloud = voxel_down_sample(np.asarray(points_B, dtype=np.float64), self.kf.map_voxel_m)
-        self.stored.append(StoredKeyframe(k, t_ns, np.asarray(cloud, dtype=np.float64), p, path_m))
+        cloud = voxel_down_sample(points_B, self.kf.map_voxel_m)
+        self.stored.append(StoredKeyframe(k, t_ns, cloud, p, path_m))
 
     def search(
         self,
@@ -89,7 +89,7 @@ class LoopCloser:
         lo, hi = max(0, index - p.submap_keyframes), min(len(self.stored), index + p.submap_keyframes + 1)
         neighbours = [s for s in self.stored[lo:hi] if s.k in poses]
         submap = np.vstack([_apply(poses[s.k], s.points_B) for s in neighbours])
-        source = np.asarray(voxel_down_sample(np.asarray(points_B, dtype=np.float64), self.kf.map_voxel_m * 2))
+        source = voxel_down_sample(points_B, self.kf.map_voxel_m * 2)
         voxel_map = VoxelHashMap(self.kf.map_voxel_m * 2, 1e9, 20)
         voxel_map.add_points(submap)
         T = np.asarray(self._icp.align_points_to_map(source, voxel_map, T_L_B, 1.0, 0.3), dtype=np.float64)
@@ -108,7 +108,7 @@ class LoopCloser:
         clouds = [_apply(poses[s.k], s.points_B) for s in self.stored if s.k in poses]
         if not clouds:
             return np.zeros((0, 3))
-        return np.asarray(voxel_down_sample(np.vstack(clouds), self.kf.map_voxel_m), dtype=np.float64)
+        return voxel_down_sample(np.vstack(clouds), self.kf.map_voxel_m)
 
 
 def _apply(T: FloatArray, points: FloatArray) -> FloatArray:

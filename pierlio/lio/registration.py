@@ -2,7 +2,7 @@
 
 Per scan (points already deskewed into B at the scan's reference instant):
 1. two voxel levels as kiss-icp does: the scan at a share of a voxel (what the map gets, ``frame_voxel_share``)
-   and, from it, at 1.5 voxels (what ICP registers);
+   and, from it, at 1.5 voxels (what ICP registers); kiss-icp's down-sampling, compiled here (voxel_grid.py);
 2. kiss-icp's point-to-point ICP against the local voxel map, starting from the predicted pose, with its
    adaptive threshold (3 sigma correspondence gate, sigma the robust kernel);
 3. the adaptive threshold fed with the deviation between prediction and result, as kiss-icp does;
@@ -24,7 +24,6 @@ from kiss_icp.config import KISSConfig
 from kiss_icp.config.config import AdaptiveThresholdConfig, DataConfig
 from kiss_icp.registration import Registration
 from kiss_icp.threshold import AdaptiveThreshold
-from kiss_icp.voxelization import voxel_down_sample
 from pydantic import Field, model_validator
 
 from pierlio.core.errors import NavError
@@ -33,6 +32,7 @@ from pierlio.lio import degeneracy as dg
 from pierlio.lio import so3
 from pierlio.lio.local_map import LocalMap
 from pierlio.lio.planes import PlaneMatches, match_planes
+from pierlio.lio.voxel_grid import voxel_down_sample
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -200,9 +200,8 @@ class ScanToMap:
     def voxelize(self, points_B: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(the scan for the map at ``frame_voxel_share`` of a voxel, the scan at 1.5 voxels for ICP)."""
         v = self.params.voxel_size_m
-        frame = np.asarray(voxel_down_sample(points_B, self.params.frame_voxel_share * v), dtype=np.float64)
-        frame = frame.reshape(-1, 3)
-        source = np.asarray(voxel_down_sample(frame, 1.5 * v), dtype=np.float64).reshape(-1, 3)
+        frame = voxel_down_sample(points_B, self.params.frame_voxel_share * v)
+        source = voxel_down_sample(frame, 1.5 * v)
         return frame, source
 
     def _constrain(
