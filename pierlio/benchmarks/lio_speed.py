@@ -49,7 +49,7 @@ def _edge_ms(processing_ms: list[float]) -> tuple[float, float]:
 def _stage_table(rows: list[tuple[str, int, dict[str, float]]]) -> Table:
     """Ours per stage, ms per scan (registration's own parts indented under it)."""
     names = sorted({n for _, _, stages in rows for n in stages}, key=lambda n: (n.split(":")[0], n))
-    table = Table(title="ours by stage, ms per scan (tracked scans; the rest: initialization, bookkeeping)")
+    table = Table(title="ours by stage, ms per scan (the initialization spread over every scan; the rest: bookkeeping)")
     table.add_column("stage")
     for bag, _, _ in rows:
         table.add_column(bag)

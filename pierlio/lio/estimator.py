@@ -105,7 +105,7 @@ class EstimatorStats:
     ahrs_factors: int = 0
     ahrs_skipped: Counter[str] = field(default_factory=Counter)  # states without an AHRS factor, and why
     processing_s: float = 0.0
-    # Where processing_s went on the tracked scans (the rest is initialization and bookkeeping).
+    # Where processing_s went: the initialization, and the stages of the tracked scans (the rest is bookkeeping).
     stage_s: defaultdict[str, float] = field(default_factory=lambda: defaultdict(float))
 
 
@@ -278,14 +278,17 @@ class Estimator:
         tic = time.perf_counter()
         self.stats.scans += 1
         cloud = crop(cloud, self.config.frontend.min_range_m, self.config.frontend.max_range_m)
+        initializing = self._smoother is None
         try:
-            if self._smoother is None:
+            if initializing:
                 self._initialize(cloud)
             else:
                 self._track(cloud, tic)
         except PierlioError as err:
             # One bad scan must not end the run: count it, keep the state, go on with the next.
             self.stats.scans_dropped[type(err).__name__ + ": " + str(err)[:80]] += 1
+        if initializing:
+            self._stage("initialization", tic)  # on a short bag a visible share: the window is registered twice
         self.stats.processing_s += time.perf_counter() - tic
 
     def _initialize(self, cloud: PointCloud) -> None:

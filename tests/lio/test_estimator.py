@@ -63,6 +63,7 @@ def test_under_pier_in_waves_beats_kiss_icp(wavy_pier: Path) -> None:
     top = sum(v for k, v in stages.items() if ": " not in k)
     assert 0.5 * ours.stats.processing_s < top <= ours.stats.processing_s, dict(stages)
     assert 0 < stages["registration: icp"] < stages["registration"], dict(stages)
+    assert 0 < stages["initialization"] < 0.5 * ours.stats.processing_s, dict(stages)
     assert mine.rmse_m <= 0.10, mine
     assert mine.rmse_m * 1.5 <= theirs.rmse_m, (mine, theirs)
 
