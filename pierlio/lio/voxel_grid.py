@@ -50,7 +50,7 @@ def _first_per_voxel(points: FloatArray, voxel_m: float) -> IntArray:
     key = np.empty(buckets, dtype=np.int64)
     owner = np.empty(buckets, dtype=np.int32)
     dist = np.full(buckets, -1, dtype=np.int32)  # from the key's home bucket; -1: empty
-    off = 1 << (_BITS - 1)
+    off, kept = 1 << (_BITS - 1), 0
     for i in range(n):
         fx, fy, fz = points[i, 0] / voxel_m, points[i, 1] / voxel_m, points[i, 2] / voxel_m
         if not (abs(fx) < _LIMIT and abs(fy) < _LIMIT and abs(fz) < _LIMIT):
@@ -71,9 +71,7 @@ def _first_per_voxel(points: FloatArray, voxel_m: float) -> IntArray:
                 d_c, dist[b] = dist[b], d_c
             b, d_c = (b + 1) & mask, d_c + 1
         key[b], owner[b], dist[b] = k_c, o_c, d_c
-    kept = 0
-    for b in range(buckets):
-        kept += dist[b] >= 0
+        kept += 1
     out = np.empty(kept, dtype=np.int64)
     j = 0
     for b in range(buckets):
@@ -87,7 +85,9 @@ def voxel_down_sample(points: npt.ArrayLike, voxel_m: float) -> FloatArray:
     """(m, 3) float64: the first point of ``points`` (n, 3) in each voxel of side ``voxel_m``."""
     if not (math.isfinite(voxel_m) and voxel_m > 0.0):
         raise ConfigError(f"voxel size must be a positive number of metres, got {voxel_m}")
-    pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise NavError(f"points to voxelize must be an (n, 3) array, got shape {pts.shape}")
     index = _first_per_voxel(pts, float(voxel_m))
     if index.shape[0] == 1 and index[0] < 0:
         raise NavError(

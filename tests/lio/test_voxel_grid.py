@@ -74,6 +74,12 @@ def test_a_point_without_a_voxel_is_an_error_not_a_wrong_voxel(bad: float) -> No
         voxel_down_sample(pts, 0.2)
 
 
+@pytest.mark.parametrize("shape", [(12,), (3, 4), (2, 3, 3)])
+def test_points_not_in_rows_of_three_are_an_error_not_reshaped(shape: tuple[int, ...]) -> None:
+    with pytest.raises(NavError, match=r"\(n, 3\) array"):
+        voxel_down_sample(np.zeros(shape), 0.2)
+
+
 @pytest.mark.parametrize("voxel_m", [0.0, -0.2, np.nan, np.inf])
 def test_a_voxel_size_that_is_not_a_positive_length_is_a_setting_error(voxel_m: float) -> None:
     with pytest.raises(ConfigError, match="voxel size"):
