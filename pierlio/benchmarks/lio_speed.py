@@ -13,6 +13,9 @@ Each pipeline runs ``N`` times per bag, the two interleaved and in alternating o
 ours, ...), and each is timed by its fastest run. On this 2-core virtual machine the same run's time moved
 by up to 2x within minutes (CPU taken by its neighbours: /proc/stat's steal); one run of each, one after the
 other, gave ratios of 0.62 and 2.11 for the same code on os_s9. The fastest of several is the least disturbed.
+The ratio is also taken per pair (a run of ours and the run of kiss-icp next to it, seconds apart, so in the
+same spell of the machine) and its median and range reported: the two fastest runs may come from different
+spells (os_c2's ratio of the fastest moved from 1.03 to 1.30 between two sittings minutes apart).
 
 Ours is also timed over its first and its last ``_EDGE`` tracked scans: a cost that grows with the run's
 length (the smoother's graph is not bounded) shows as their difference.
@@ -20,6 +23,7 @@ length (the smoother's graph is not bounded) shows as their difference.
 
 from __future__ import annotations
 
+import statistics
 import sys
 from pathlib import Path
 
@@ -81,19 +85,38 @@ def parse_args(argv: list[str]) -> tuple[EstimatorConfig, int, list[Path]]:
     return config, repeat, [Path(arg) for arg in args]
 
 
-def _fastest(bag: Path, config: EstimatorConfig, repeat: int) -> tuple[RunResult, PeerResult]:
-    """Ours and kiss-icp on ``bag``, ``repeat`` times each, interleaved in alternating order; the fastest run
-    of each."""
-    ours: list[RunResult] = []
-    peers: list[PeerResult] = []
+def _pairs(bag: Path, config: EstimatorConfig, repeat: int) -> list[tuple[RunResult, PeerResult]]:
+    """Ours and kiss-icp on ``bag``, ``repeat`` times each, as pairs run back to back, in alternating order
+    (so that neither is always the one on a warm cache)."""
+
+    def ours() -> RunResult:
+        with open_recording(bag) as rec:
+            return run_estimator(rec, config)
+
+    def kiss() -> PeerResult:
+        with open_recording(bag) as rec:
+            return run_kiss_icp(rec)
+
+    pairs: list[tuple[RunResult, PeerResult]] = []
     for i in range(repeat):
-        for which in ("ours", "kiss") if i % 2 == 0 else ("kiss", "ours"):
-            with open_recording(bag) as rec:
-                if which == "ours":
-                    ours.append(run_estimator(rec, config))
-                else:
-                    peers.append(run_kiss_icp(rec))
-    return min(ours, key=lambda r: r.stats.processing_s), min(peers, key=lambda p: p.processing_s)
+        if i % 2 == 0:
+            mine = ours()
+            pairs.append((mine, kiss()))
+        else:
+            peer = kiss()
+            pairs.append((ours(), peer))
+    return pairs
+
+
+def _ms_per_scan(run: RunResult | PeerResult) -> float:
+    if isinstance(run, RunResult):
+        return 1e3 * run.stats.processing_s / max(run.stats.scans, 1)
+    return 1e3 * run.processing_s / max(len(run.stamps_ns), 1)
+
+
+def pair_ratios(ms_per_scan: list[tuple[float, float]]) -> list[float]:
+    """Ours over kiss-icp's ms per scan, per pair (ours, kiss-icp), ascending."""
+    return sorted(ours / peer for ours, peer in ms_per_scan)
 
 
 def main(bags: list[Path], config: EstimatorConfig, repeat: int = 3) -> None:
@@ -103,7 +126,8 @@ def main(bags: list[Path], config: EstimatorConfig, repeat: int = 3) -> None:
         "scans",
         "ours ms/scan",
         "kiss ms/scan",
-        "ratio",
+        "ratio of fastest",
+        "ratio per pair: median (range)",
         f"ours first/last {_EDGE} ms",
         "ours x real time",
         "kiss x real time",
@@ -113,20 +137,24 @@ def main(bags: list[Path], config: EstimatorConfig, repeat: int = 3) -> None:
         table.add_column(col)
     stage_rows: list[tuple[str, int, dict[str, float]]] = []
     for bag in bags:
-        ours, peer = _fastest(bag, config, repeat)
+        pairs = _pairs(bag, config, repeat)
+        ours = min((o for o, _ in pairs), key=_ms_per_scan)
+        peer = min((p for _, p in pairs), key=_ms_per_scan)
+        ratios = pair_ratios([(_ms_per_scan(o), _ms_per_scan(p)) for o, p in pairs])
         scans = max(ours.stats.scans, 1)
         stage_rows.append((bag.name, scans, dict(ours.stats.stage_s)))
-        ours_ms, kiss_ms = 1e3 * ours.stats.processing_s / scans, 1e3 * peer.processing_s / max(len(peer.stamps_ns), 1)
+        ours_ms, kiss_ms = _ms_per_scan(ours), _ms_per_scan(peer)
         e_ours = ate(ours.stamps_ns, ours.T_L_B, ours.truth_stamps_ns, ours.truth_T).rmse_m
         e_kiss = ate(peer.stamps_ns, peer.T_L_B, peer.truth_stamps_ns, peer.truth_T).rmse_m
         first_ms, last_ms = _edge_ms([r.processing_ms for r in ours.records if r.reason != INIT_REASON])
         table.add_row(
             bag.name, str(scans), f"{ours_ms:.1f}", f"{kiss_ms:.1f}", f"{ours_ms / kiss_ms:.2f}",
+            f"{statistics.median(ratios):.2f} ({ratios[0]:.2f}-{ratios[-1]:.2f})",
             f"{first_ms:.1f} / {last_ms:.1f}",
             f"{ours.duration_s / ours.stats.processing_s:.1f}", f"{peer.realtime_factor:.1f}", f"{e_ours:.3f}",
             f"{e_kiss:.3f}",
         )  # fmt: skip
-    Console(width=160).print(table)
+    Console(width=200).print(table)
     Console(width=160).print(_stage_table(stage_rows))
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
-from pierlio.benchmarks.lio_speed import _edge_ms, _stage_table, parse_args
+from pierlio.benchmarks.lio_speed import _edge_ms, _stage_table, pair_ratios, parse_args
 from pierlio.core.errors import ConfigError
 
 
@@ -54,3 +54,11 @@ def test_the_arguments_take_an_estimator_config_and_keep_gnss_off(tmp_path: Path
     for runs in ("0", "-2", "two", "1.5"):
         with pytest.raises(ConfigError, match="--repeat"):
             parse_args(["--repeat", runs, "bag"])
+
+
+def test_the_ratio_is_taken_per_pair_not_between_the_fastest_of_each() -> None:
+    # Ours 2 ms/scan against kiss-icp's 1 in a fast spell, 3 against 4 in a slow one: the fastest of each
+    # would say 2/1 = 2.0, though ours was never more than twice as slow as the run beside it.
+    ratios = pair_ratios([(2.0, 1.0), (3.0, 4.0)])
+    assert ratios == pytest.approx([0.75, 2.0])
+    assert pair_ratios([]) == []
