@@ -37,15 +37,21 @@ def _key(ix: int, iy: int, iz: int) -> int:
 
 
 @njit(cache=True, nogil=True)
-def _build(points: FloatArray, inv_cell: float) -> tuple[IntArray, IntArray, IntArray, FloatArray]:
-    """(the occupied cells' keys ascending, where each cell's points start in the sorted order (one more
-    entry: the end), the points' original indices in that order, the points in that order)."""
+def _keys(points: FloatArray, inv_cell: float) -> IntArray:
+    """Each point's cell key."""
     n = points.shape[0]
     keys = np.empty(n, dtype=np.int64)
     for i in range(n):
         keys[i] = _key(math.floor(points[i, 0] * inv_cell), math.floor(points[i, 1] * inv_cell),
                        math.floor(points[i, 2] * inv_cell))  # fmt: skip
-    order = np.argsort(keys, kind="mergesort")  # stable: a cell's points stay in index order
+    return keys
+
+
+@njit(cache=True, nogil=True)
+def _group(points: FloatArray, keys: IntArray, order: IntArray) -> tuple[IntArray, IntArray, FloatArray]:
+    """(the occupied cells' keys ascending, where each cell's points start in ``order`` (one more entry: the
+    end), the points in that order), from ``order`` sorting ``keys`` stably."""
+    n = points.shape[0]
     sorted_points = np.empty((n, 3))
     cells = np.empty(n, dtype=np.int64)
     starts = np.empty(n + 1, dtype=np.int64)
@@ -58,7 +64,19 @@ def _build(points: FloatArray, inv_cell: float) -> tuple[IntArray, IntArray, Int
             starts[m] = j
             m += 1
     starts[m] = n
-    return cells[:m].copy(), starts[: m + 1].copy(), order.astype(np.int64), sorted_points
+    return cells[:m].copy(), starts[: m + 1].copy(), sorted_points
+
+
+def _build(points: FloatArray, inv_cell: float) -> tuple[IntArray, IntArray, IntArray, FloatArray]:
+    """(the occupied cells' keys ascending, where each cell's points start in the sorted order (one more
+    entry: the end), the points' original indices in that order, the points in that order). The cells are
+    ordered by key, so neighbouring cells lie near each other in memory; a cell's points keep their index
+    order (a stable sort). numpy's stable argsort, not numba's mergesort: 0.44 against 1.17 ms on a 19k-point
+    map, where the sort was most of a build."""
+    keys = _keys(points, inv_cell)
+    order = np.argsort(keys, kind="stable").astype(np.int64)
+    cells, starts, sorted_points = _group(points, keys, order)
+    return cells, starts, order, sorted_points
 
 
 @njit(cache=True, nogil=True)
