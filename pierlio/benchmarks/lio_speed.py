@@ -35,7 +35,7 @@ from pierlio.benchmarks.peers import PeerResult, run_kiss_icp
 from pierlio.core.errors import ConfigError, PierlioError
 from pierlio.core.model import load_model
 from pierlio.lio.config import EstimatorConfig
-from pierlio.lio.estimator import INIT_REASON
+from pierlio.lio.estimator_types import INIT_REASON
 from pierlio.lio.run import RunResult, run_estimator
 from pierlio.recordings.source import open_recording
 

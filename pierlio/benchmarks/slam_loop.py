@@ -34,7 +34,8 @@ from pierlio.core.errors import SimError
 from pierlio.drivers.t200 import T200Model
 from pierlio.drivers.types import GnssFix, ImuSample, OdometrySample, PointCloud
 from pierlio.lio.config import EstimatorConfig
-from pierlio.lio.estimator import Estimator, Extrinsics
+from pierlio.lio.estimator import Estimator
+from pierlio.lio.estimator_types import Extrinsics
 from pierlio.nav.controller import Controller, Switches
 from pierlio.nav.mission import Mission
 from pierlio.nav.start_frame import StartFrame

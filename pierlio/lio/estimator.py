@@ -8,7 +8,7 @@ them (with the registration's own, degeneracy-aware covariance); the scans in be
 before them (see scan_chain.py). GNSS fixes (when enabled) go to the smoother's gate at the nearer state,
 once that is solved, in the next state's batch; map keyframes feed loop closure. A scan whose registration
 is not trusted adds no LiDAR factor (the IMU bridges it), and the map takes the scan only where what it
-sees is unmapped, then at the IMU's pose, not at ICP's (``_sees_the_unmapped``).
+sees is unmapped, then at the IMU's pose, not at ICP's (``scan_health.sees_the_unmapped``).
 
 The registration lives in its own frame (the map's): poses it returns drift with the map, the smoother's do
 not. The guess is the last registered pose moved by the IMU's predicted increment; the LiDAR factors are the
@@ -18,95 +18,30 @@ graph estimates and lets drift slowly (fusion/map_frame.py).
 
 from __future__ import annotations
 
-import itertools
 import time
-from collections import Counter, defaultdict, deque
-from dataclasses import dataclass, field
+from collections import deque
 
 import numpy as np
-from gtsam.symbol_shorthand import M, W, X
 
 from pierlio.core.errors import NavError, PierlioError
-from pierlio.drivers.types import FixQuality, GnssFix, ImuSample, PointCloud
-from pierlio.fusion import attitude
-from pierlio.fusion.errors import FusionError
-from pierlio.fusion.gnss import fix_covariance
-from pierlio.fusion.map_frame import MapFrame, MapFrameParams
+from pierlio.drivers.types import GnssFix, ImuSample, PointCloud
 from pierlio.fusion.preintegration import ImuBias, ImuPreintegrator
 from pierlio.fusion.records import KeyframeState
 from pierlio.fusion.smoother import Smoother
-from pierlio.fusion.surface import LevelParams, WaterLevel
-from pierlio.lio import kernels, so3
+from pierlio.lio import kernels, scan_health, so3
 from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.deskew import ClampedMotion, crop, deskew, reference_time_ns
+from pierlio.lio.estimator_types import INIT_REASON, EstimatorStats, Extrinsics, ScanRecord
+from pierlio.lio.gnss_feed import GnssFeed
 from pierlio.lio.imu_buffer import ImuBuffer
 from pierlio.lio.initialization import Initializer, InitResult
 from pierlio.lio.loop_closure import LoopCloser
-from pierlio.lio.propagation import NavState, Strapdown
+from pierlio.lio.propagation import Strapdown
 from pierlio.lio.registration import RegistrationResult, ScanToMap
 from pierlio.lio.scan_chain import AnchoredScan, ScanChain, compose_covariance
+from pierlio.lio.state_priors import StatePriors
 
 FloatArray = np.ndarray
-INIT_REASON = "initialization"  # the reason of the records of the scans the initialization registered
-GNSS_BATCH_FAILED = "dropped with its state's failed smoother update"  # a fix the gate took, lost with its batch
-
-
-_AHRS_KEPT_NS = 10_000_000_000  # AHRS orientations kept behind the newest one
-
-
-@dataclass(frozen=True)
-class Extrinsics:
-    """Sensor mounts in base_link, and where they came from (the bag's /tf_static, a config, or identity)."""
-
-    T_B_lidar: FloatArray
-    T_B_imu: FloatArray
-    p_B_antenna: FloatArray
-    source: str = "identity"
-
-
-@dataclass
-class ScanRecord:
-    """One row of keyframes.csv: what happened to one scan."""
-
-    t_s: float
-    state: int
-    keyframe: bool
-    lidar_factor: bool
-    reason: str
-    points: int
-    correspondences: int
-    inlier_share: float
-    mean_residual_m: float
-    degenerate: bool
-    min_eigenvalue: float
-    condition_number: float
-    gnss_used: int
-    gnss_rejected: int
-    gnss_reasons: str
-    loop_closure: str
-    processing_ms: float
-
-
-@dataclass
-class EstimatorStats:
-    scans: int = 0
-    scans_dropped: Counter[str] = field(default_factory=Counter)
-    states: int = 0
-    keyframes: int = 0
-    lidar_rejected: int = 0
-    gnss_used: int = 0
-    gnss_rejected: Counter[str] = field(default_factory=Counter)
-    loop_closures: int = 0
-    loop_candidates: int = 0
-    recoveries: int = 0
-    init_attempts: int = 0
-    init_failure: str = ""  # why the last initialization attempt was refused
-    smoother_errors: int = 0
-    ahrs_factors: int = 0
-    ahrs_skipped: Counter[str] = field(default_factory=Counter)  # states without an AHRS factor, and why
-    processing_s: float = 0.0
-    # Where processing_s went: the initialization, and the stages of the tracked scans (the rest is bookkeeping).
-    stage_s: defaultdict[str, float] = field(default_factory=lambda: defaultdict(float))
 
 
 class Estimator:
@@ -117,9 +52,8 @@ class Estimator:
         self.imu = ImuBuffer()
         self.stats = EstimatorStats()
         self.records: list[ScanRecord] = []
-        self.gnss_decisions: list[tuple[GnssFix, bool, str]] = []  # every fix offered to the smoother
         self._pending: deque[PointCloud] = deque()
-        self._gnss: deque[GnssFix] = deque()
+        self._gnss = GnssFeed(config.gnss, self.stats)
         self._strapdown = Strapdown(extrinsics.T_B_imu)
         self._preint = ImuPreintegrator(config.fusion.imu, extrinsics.T_B_imu)
         self._frontend = ScanToMap(config.frontend)
@@ -137,28 +71,19 @@ class Estimator:
         self._last_keyframe: tuple[int, FloatArray] | None = None
         self._finished: list[tuple[int, FloatArray]] = []  # states of smoothers retired by a recovery
         self._frontend_poses: list[tuple[int, FloatArray]] = []  # (scan time, the pose the front end carried)
-        sp = config.surface
-        self._level = WaterLevel(LevelParams(sp.height_sigma_m, sp.level_walk_m_per_sqrt_s))
-        ap = config.map_anchor
-        self._map_frame = MapFrame(
-            MapFrameParams(ap.tilt_sigma_rad, ap.walk_m_per_sqrt_m, ap.walk_rad_per_sqrt_m, ap.correlation_time_s)
-        )
-        self._ahrs: deque[tuple[int, tuple[float, float, float, float]]] = deque()  # (stamp, quat_wxyz)
-        self._ahrs_last_ns: int | None = None  # the state time of the last AHRS factor
+        self._priors = StatePriors(config, extrinsics.T_B_imu[:3, :3], self.stats)
 
     # ---- input -------------------------------------------------------------------------------------------
 
     def add_imu(self, sample: ImuSample) -> None:
         self.imu.append(sample)
-        if self.config.ahrs.enabled and sample.quat_wxyz is not None:
-            self._ahrs.append((sample.stamp_ns, sample.quat_wxyz))
-            while self._ahrs[0][0] < sample.stamp_ns - _AHRS_KEPT_NS:  # states come 0.2 s apart: a bound
-                self._ahrs.popleft()
+        if sample.quat_wxyz is not None:
+            self._priors.add_ahrs(sample.stamp_ns, sample.quat_wxyz)
         self._process_ready()
 
     def add_gnss(self, fix: GnssFix) -> None:
         if self.config.use_gnss:
-            self._gnss.append(fix)
+            self._gnss.add(fix)
 
     def add_scan(self, cloud: PointCloud) -> None:
         if len(cloud) == 0:
@@ -174,18 +99,23 @@ class Estimator:
         """Process what is still waiting for IMU samples (the end of a recording)."""
         while self._pending:
             self._process(self._pending.popleft())
-        if self._smoother is not None and self._gnss:
+        if self._smoother is not None and self._gnss.waiting:
             # The fixes after the last state wait for a state that will not come: offer them to the last one
             # (those too far from it are refused for their time offset, and counted).
-            until = max(fix.stamp_ns for fix in self._gnss)
+            until = self._gnss.last_waiting_ns()
             offered = len(self.gnss_decisions)
             try:
-                self._feed_gnss(self._smoother, until, self._k)
+                self._gnss.offer(self._smoother, until, self._k)
                 self._update(self._smoother, gnss_offered=offered)
             except PierlioError as err:
                 self.stats.scans_dropped["the last GNSS fixes: " + str(err)[:80]] += 1
 
     # ---- output ------------------------------------------------------------------------------------------
+
+    @property
+    def gnss_decisions(self) -> list[tuple[GnssFix, bool, str]]:
+        """Every fix offered to the smoother, in order: (fix, used, why)."""
+        return self._gnss.decisions
 
     @property
     def initialized(self) -> bool:
@@ -211,23 +141,8 @@ class Estimator:
         """The optimized states carried through the IMU samples between them (the IMU-rate odometry)."""
         if self._smoother is None:
             return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4))
-        stamps, poses = [], []
-        keys = self._smoother.keyframes()
-        for a, b in itertools.pairwise(keys):
-            sa, sb = self._smoother.state(a), self._smoother.state(b)
-            arrays = self.imu.between(sa.t_ns, sb.t_ns)
-            inside = arrays.stamp_ns[(arrays.stamp_ns >= sa.t_ns) & (arrays.stamp_ns < sb.t_ns)]
-            if inside.size == 0:
-                continue
-            try:
-                traj = self._strapdown.propagate(_nav(sa.t_ns, sa.T_L_B, sa.v_L), sa.bias, arrays, sb.t_ns)
-            except NavError:
-                continue
-            R, p = traj.poses(inside)
-            for stamp, Ri, pi in zip(inside.tolist(), R, p, strict=True):
-                stamps.append(stamp)
-                poses.append(so3.transform(Ri, pi))
-        return np.array(stamps, dtype=np.int64), np.array(poses).reshape(-1, 4, 4)
+        states = [self._smoother.state(k) for k in self._smoother.keyframes()]
+        return self._strapdown.through_states(states, self.imu)
 
     def latest_state(self) -> KeyframeState | None:
         """The latest optimized state (pose, velocity, bias); None before initialization."""
@@ -251,7 +166,7 @@ class Estimator:
         if not propagate or last is None or last <= s.t_ns:
             return s.t_ns, s.T_L_B, s.v_L
         try:
-            traj = self._strapdown.propagate(_nav(s.t_ns, s.T_L_B, s.v_L), s.bias, self.imu.between(s.t_ns, last), last)
+            traj = self._strapdown.propagate_from(s, self.imu.between(s.t_ns, last), last)
         except NavError:
             return s.t_ns, s.T_L_B, s.v_L
         state = traj.state_at(last)
@@ -327,7 +242,7 @@ class Estimator:
         self._frontend_poses += [(scan.stamp_ns, T) for scan, T in zip(result.scans, result.T_L_B, strict=True)]
         for i, scan in enumerate(result.scans):
             self._loops.consider(i, scan.stamp_ns, scan.points_B, result.T_L_B[i][:3, 3])
-            self.records.append(self._record(scan.stamp_ns, i, scan.registration, True, INIT_REASON, 0.0))
+            self.records.append(ScanRecord.of(scan.stamp_ns, i, scan.registration, True, INIT_REASON, 0.0))
         self.stats.states = len(result.scans)
 
     def _track(self, cloud: PointCloud, tic: float) -> None:
@@ -340,7 +255,7 @@ class Estimator:
             return
         stage = time.perf_counter()
         imu = self.imu.between(prev.t_ns, ref)
-        traj = self._strapdown.propagate(_nav(prev.t_ns, prev.T_L_B, prev.v_L), prev.bias, imu, ref)
+        traj = self._strapdown.propagate_from(prev, imu, ref)
         stage = self._stage("propagation", stage)
         motion = ClampedMotion(traj, prev.t_ns) if self.config.deskew == "imu" else None
         points = deskew(cloud, self.ex.T_B_lidar, motion, ref)
@@ -349,10 +264,10 @@ class Estimator:
         increment = so3.inverse(traj.pose_at(max(self._t_scan_last, prev.t_ns))) @ T_L_ref
         guess = self._T_reg_last @ increment
         reg = self._frontend.register(points, ref, guess, update_map=False)
-        healthy, reason = self._healthy(reg)
+        healthy, reason = scan_health.judge(reg, self.config.health)
         if healthy:
             self._frontend.insert(reg)
-        elif self._sees_the_unmapped(reg):
+        elif scan_health.sees_the_unmapped(reg, self.config.health):
             self._frontend.insert(reg, guess)
         self._stage("registration", stage)
         for name, ms in reg.timing_ms.items():
@@ -370,13 +285,13 @@ class Estimator:
         if not (due or keyframe or not healthy):
             self._chain.add(AnchoredScan(ref, self._k, T_prev_scan, traj.state_at(ref).v_L))
             self._trim_imu(prev.t_ns)
-            self.records.append(self._record(ref, self._k, reg, healthy, reason, (time.perf_counter() - tic) * 1e3))
+            self.records.append(ScanRecord.of(ref, self._k, reg, healthy, reason, (time.perf_counter() - tic) * 1e3))
             return
         # The fixes nearer the latest state than this scan go to it now, in this state's batch: one iSAM2 update
         # per state (a second one, for the fixes alone, doubled the smoother's time with GNSS on). Those
         # nearer this scan wait until its state is solved, so a fix is gated against the state it is at.
         offered = len(self.gnss_decisions)
-        used, rejected, reasons = self._feed_gnss(smoother, prev.t_ns + (ref - prev.t_ns) // 2, prev.k)
+        used, rejected, reasons = self._gnss.offer(smoother, prev.t_ns + (ref - prev.t_ns) // 2, prev.k)
         pim = self._preint.preintegrate(imu.stamp_ns, imu.gyro_rad_s, imu.accel_m_s2, prev.t_ns, ref, prev.bias)
         k = self._k + 1
         between = None
@@ -385,10 +300,8 @@ class Estimator:
         else:
             self.stats.lidar_rejected += 1
         smoother.add_keyframe(k, ref, pim, lidar_between=between)
-        if healthy:
-            self._map_anchor(smoother, k, ref, reg, keyframe)
-        self._surface_prior(smoother, k, ref)
-        self._tilt_prior(smoother, k, ref)
+        anchor = (self._T_reg_last, self._lidar_cov(reg)[3:, 3:], keyframe) if healthy else None
+        self._priors.add(smoother, k, ref, anchor)
         self._k = k
         self._update(smoother, gnss_offered=offered)
         self._T_reg_state, self._chain_cov = self._T_reg_last, np.zeros((6, 6))
@@ -400,51 +313,10 @@ class Estimator:
         self._check_divergence(smoother, state)
         self._trim_imu(prev.t_ns)
         self.stats.states += 1
-        record = self._record(ref, k, reg, healthy, reason, (time.perf_counter() - tic) * 1e3)
+        record = ScanRecord.of(ref, k, reg, healthy, reason, (time.perf_counter() - tic) * 1e3)
         record.gnss_used, record.gnss_rejected, record.gnss_reasons, record.loop_closure = used, rejected, reasons, loop
         record.keyframe = keyframe
         self.records.append(record)
-
-    def _map_anchor(self, smoother: Smoother, k: int, t_ns: int, reg: RegistrationResult, keyframe: bool) -> None:
-        """State ``k``'s registered position in the map frame (fusion/map_frame.py), when configured."""
-        if not self.config.map_anchor.enabled:
-            return
-        j = self._map_frame.current
-        # The current frame's estimate seeds the next one: needed only where a frame begins (a keyframe).
-        previous = smoother.pose_value(M(j)) if keyframe and j is not None else None
-        cov = self._lidar_cov(reg)[3:, 3:]
-        smoother.add_factors(*self._map_frame.factors_for(k, t_ns, self._T_reg_last, cov, previous, keyframe))
-
-    def _surface_prior(self, smoother: Smoother, k: int, t_ns: int) -> None:
-        if not self.config.surface.enabled:
-            return
-        j = self._level.current
-        level = None if j is None else smoother.scalar(W(j))
-        smoother.add_factors(*self._level.factors_for(k, t_ns, smoother.pose_value(X(k)), level))
-
-    def _tilt_prior(self, smoother: Smoother, k: int, t_ns: int) -> None:
-        """The AHRS's up direction at state ``k`` (the sample nearest its time), when configured."""
-        p = self.config.ahrs
-        if not p.enabled:
-            return
-        max_offset_ns = round(p.max_offset_s * 1e9)
-        while len(self._ahrs) > 1 and self._ahrs[1][0] <= t_ns:
-            self._ahrs.popleft()  # keep the last sample at or before t and everything after
-        near = [a for a in itertools.islice(self._ahrs, 2) if abs(a[0] - t_ns) <= max_offset_ns]
-        if not near:
-            self.stats.ahrs_skipped["no AHRS orientation near the state"] += 1
-            return
-        _, quat = min(near, key=lambda a: abs(a[0] - t_ns))
-        try:
-            up_B = attitude.up_in_base(quat, self.ex.T_B_imu[:3, :3])
-        except FusionError:
-            self.stats.ahrs_skipped["not a unit quaternion"] += 1
-            return
-        interval_s = (t_ns - self._ahrs_last_ns) / 1e9 if self._ahrs_last_ns is not None else p.correlation_time_s
-        sigma = attitude.inflated_sigma(p.roll_pitch_sigma_rad, p.correlation_time_s, interval_s)
-        smoother.add_factor(attitude.tilt_factor(X(k), up_B, sigma))
-        self._ahrs_last_ns = t_ns
-        self.stats.ahrs_factors += 1
 
     def _trim_imu(self, t_ns: int) -> None:
         history = self.config.imu_history_s
@@ -464,10 +336,9 @@ class Estimator:
         try:
             smoother.update()
         except PierlioError:
-            self._level.rollback()
-            self._map_frame.rollback()
+            self._priors.rollback()
             if gnss_offered is not None:
-                self._unuse_gnss(gnss_offered)
+                self._gnss.unuse(gnss_offered)
             # The failed batch (and the state it added) is gone: continue from the last good state.
             self.stats.smoother_errors += 1
             latest = smoother.latest
@@ -475,87 +346,7 @@ class Estimator:
             raise
         finally:
             self._stage("smoother", since)
-        self._level.committed()
-        self._map_frame.committed()
-
-    def _healthy(self, reg: RegistrationResult) -> tuple[bool, str]:
-        h = self.config.health
-        if reg.first_scan:
-            return False, "empty map"
-        if reg.inlier_share < h.min_inlier_share:
-            return False, f"inlier share {reg.inlier_share:.2f}"
-        moved = float(np.linalg.norm(reg.correction[3:]))
-        if moved > h.max_correction_m:
-            return False, f"correction {moved:.2f} m"
-        return True, "ok"
-
-    def _sees_the_unmapped(self, reg: RegistrationResult) -> bool:
-        """An untrusted scan that overlaps the map too little (what it sees is new: the boat came out from
-        under the deck, or in) but did not pull the prediction far. It goes into the map at the IMU's pose:
-        kept out, every scan after it would see the same unmapped view and the IMU would carry the pose alone
-        from there on (a 300 s run drifted 900 m that way). ICP's pose, from the 2 % of the points the map
-        knew, is the one the estimator has just refused to trust. (On three 300 s runs drifting in under the
-        deck this moved the ATE both ways, by metres: each slides along the pier there either way. Those runs
-        had the boat adrift with its thrusters off after the mission, a simulator fault fixed since, and at
-        least one drifted through the quay into its inside: the numbers describe views no boat has.)"""
-        h = self.config.health
-        return (not reg.first_scan and reg.inlier_share < h.min_inlier_share
-                and float(np.linalg.norm(reg.correction[3:])) <= h.max_correction_m)  # fmt: skip
-
-    def _lidar_cov(self, reg: RegistrationResult) -> FloatArray:
-        scale = self.config.health.lidar_sigma_scale
-        cov = np.asarray(reg.covariance, dtype=np.float64) * scale * scale
-        if reg.first_scan or not np.all(np.isfinite(cov)):
-            return np.diag([1e-2] * 3 + [1e-1] * 3)
-        return cov
-
-    def _feed_gnss(self, smoother: Smoother, until_ns: int, k: int) -> tuple[int, int, str]:
-        """Offer the fixes up to ``until_ns`` to the graph at state ``k`` (already solved), each moved along
-        its velocity to the fix's time; the smoother's next update takes those it used."""
-        used = rejected = 0
-        reasons: Counter[str] = Counter()
-        while self._gnss and self._gnss[0].stamp_ns <= until_ns:
-            fix = self._gnss.popleft()
-            if self._less_precise_than_estimate(smoother, k, fix):
-                self.gnss_decisions.append((fix, False, "less precise than the estimate"))
-                rejected += 1
-                reasons["less precise than the estimate"] += 1
-                continue
-            decision = smoother.add_gnss(k, fix)
-            self.gnss_decisions.append((fix, decision.used, decision.reason))
-            if decision.used:
-                used += 1
-            else:
-                rejected += 1
-                reasons[decision.reason] += 1
-        self.stats.gnss_used += used
-        self.stats.gnss_rejected.update(reasons)
-        return used, rejected, ";".join(f"{why}:{n}" for why, n in reasons.items())
-
-    def _unuse_gnss(self, offered: int) -> None:
-        """The fixes offered since decision ``offered`` went down with their failed batch: say so, in the
-        decisions and the counts, instead of calling them used."""
-        for i in range(offered, len(self.gnss_decisions)):
-            fix, used, _ = self.gnss_decisions[i]
-            if used:
-                self.gnss_decisions[i] = (fix, False, GNSS_BATCH_FAILED)
-                self.stats.gnss_used -= 1
-                self.stats.gnss_rejected[GNSS_BATCH_FAILED] += 1
-
-    def _less_precise_than_estimate(self, smoother: Smoother, k: int, fix: GnssFix) -> bool:
-        """Once GNSS has aligned L to ENU: is the fix's claimed sigma many times the estimate's own?"""
-        enu_cov = smoother.T_ENU_L_covariance()
-        if enu_cov is None or fix.quality == FixQuality.NO_FIX:
-            return False  # still aligning: the alignment screens its fixes itself
-        cov = fix_covariance(fix)
-        if cov is None:
-            return False  # the smoother refuses it with its own reason
-        fix_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(cov[:2, :2]))))
-        pose = smoother.pose_covariance(k)[3:, 3:]
-        est_var = float(np.max(np.linalg.eigvalsh(pose))) + float(np.max(np.linalg.eigvalsh(enu_cov[3:, 3:])))
-        p = self.config.gnss
-        est_sigma = max(float(np.sqrt(max(est_var, 0.0))), p.estimate_sigma_floor_m)
-        return fix_sigma > p.max_sigma_ratio * est_sigma
+        self._priors.committed()
 
     def _is_keyframe(self, T: FloatArray, t_ns: int) -> bool:
         if self._last_keyframe is None:
@@ -601,11 +392,13 @@ class Estimator:
         fresh = Smoother(self.config.fusion, self.ex.p_B_antenna)
         fresh.initialize(k + 1, state.t_ns + 1, self._T_reg_last, np.zeros(3), state.bias)
         fresh.update()
-        self._level.reset()
-        self._map_frame.reset()
+        self._priors.reset()
         self._smoother, self._k = fresh, k + 1
         self._T_reg_state, self._t_scan_last = self._T_reg_last, state.t_ns + 1
         self._chain_cov = np.zeros((6, 6))
+
+    def _lidar_cov(self, reg: RegistrationResult) -> FloatArray:
+        return scan_health.lidar_covariance(reg, self.config.health)
 
     def _state_pose(self, k: int) -> FloatArray | None:
         if self._smoother is None or not self._smoother.has(k):
@@ -618,22 +411,9 @@ class Estimator:
         keys = self._smoother.keyframes()
         return keys, [self._smoother.pose(key) for key in keys]
 
-    def _record(self, t_ns: int, k: int, reg: RegistrationResult, used: bool, reason: str, ms: float) -> ScanRecord:
-        d = reg.degeneracy
-        return ScanRecord(
-            t_s=t_ns / 1e9, state=k, keyframe=False, lidar_factor=used, reason=reason, points=reg.source_points,
-            correspondences=reg.correspondences, inlier_share=reg.inlier_share, mean_residual_m=reg.mean_residual_m,
-            degenerate=d.degenerate, min_eigenvalue=d.min_eigenvalue, condition_number=d.condition_number,
-            gnss_used=0, gnss_rejected=0, gnss_reasons="", loop_closure="", processing_ms=ms,
-        )  # fmt: skip
-
 
 def _stacked(rows: list[tuple[int, FloatArray]]) -> tuple[np.ndarray, np.ndarray]:
     """(stamps ns (n,), poses (n, 4, 4)) of (stamp, pose) rows; empty arrays for none."""
     if not rows:
         return np.zeros(0, dtype=np.int64), np.zeros((0, 4, 4))
     return np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1] for r in rows])
-
-
-def _nav(t_ns: int, T: FloatArray, v: FloatArray) -> NavState:
-    return NavState(int(t_ns), T[:3, :3], T[:3, 3], np.asarray(v, dtype=np.float64))

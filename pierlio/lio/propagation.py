@@ -12,6 +12,7 @@ origin by removing the lever-arm terms alpha x r + omega x (omega x r). Biases a
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,8 +20,9 @@ import numpy.typing as npt
 
 from pierlio.core.errors import NavError
 from pierlio.fusion.preintegration import ImuBias  # the one bias type, shared with the smoother
+from pierlio.fusion.records import KeyframeState
 from pierlio.lio import fixed_size, so3
-from pierlio.lio.imu_buffer import ImuArrays
+from pierlio.lio.imu_buffer import ImuArrays, ImuBuffer
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -188,6 +190,30 @@ class Strapdown:
         a_L = np.einsum("nij,nj->ni", R, f_B) + self.gravity_L
         v_L, p_L = _integrate(state.v_L, state.p_L, a_L, np.diff(knots) / 1e9)
         return ImuTrajectory(knots, R, p_L, v_L, omega_B, a_L, extrapolated)
+
+    def propagate_from(self, state: KeyframeState, imu: ImuArrays, end_ns: int) -> ImuTrajectory:
+        """``propagate`` from an optimized state, with its own bias."""
+        T, v = state.T_L_B, np.asarray(state.v_L, dtype=np.float64)
+        return self.propagate(NavState(int(state.t_ns), T[:3, :3], T[:3, 3], v), state.bias, imu, end_ns)
+
+    def through_states(self, states: list[KeyframeState], imu: ImuBuffer) -> tuple[IntArray, FloatArray]:
+        """(stamps ns (n,), T_L_B (n, 4, 4)) at every IMU sample between consecutive ``states``, each carried
+        from the state before it; intervals the IMU cannot bridge (a gap) are left out."""
+        stamps: list[int] = []
+        poses: list[FloatArray] = []
+        for sa, sb in itertools.pairwise(states):
+            arrays = imu.between(sa.t_ns, sb.t_ns)
+            inside = arrays.stamp_ns[(arrays.stamp_ns >= sa.t_ns) & (arrays.stamp_ns < sb.t_ns)]
+            if inside.size == 0:
+                continue
+            try:
+                traj = self.propagate_from(sa, arrays, sb.t_ns)
+            except NavError:
+                continue
+            R, p = traj.poses(inside)
+            stamps += inside.tolist()
+            poses += [so3.transform(Ri, pi) for Ri, pi in zip(R, p, strict=True)]
+        return np.array(stamps, dtype=np.int64), np.array(poses).reshape(-1, 4, 4)
 
     def _lever_terms(self, knots_ns: IntArray, omega_B: FloatArray) -> FloatArray:
         """alpha x r + omega x (omega x r): what an accelerometer at r feels beyond the motion of B's origin."""

@@ -11,7 +11,8 @@ import numpy as np
 from pierlio.core.errors import RecordingError
 from pierlio.drivers.types import GnssFix, ImuSample, OdometrySample, PointCloud
 from pierlio.lio.config import EstimatorConfig
-from pierlio.lio.estimator import Estimator, EstimatorStats, Extrinsics, ScanRecord
+from pierlio.lio.estimator import Estimator
+from pierlio.lio.estimator_types import EstimatorStats, Extrinsics, ScanRecord
 from pierlio.recordings.recording import Recording
 from pierlio.recordings.tf import odometry_pose, tf_from_msg
 

@@ -26,7 +26,8 @@ from pierlio.core.model import load_model
 from pierlio.drivers.types import GnssFix, ImuSample, PointCloud
 from pierlio.lio import kernels
 from pierlio.lio.config import EstimatorConfig
-from pierlio.lio.estimator import Estimator, Extrinsics
+from pierlio.lio.estimator import Estimator
+from pierlio.lio.estimator_types import Extrinsics
 from pierlio.node.diagnostics import (
     EstimatorSnapshot,
     diagnostic_array,

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from pierlio.drivers.types import OdometrySample, PointCloud
-from pierlio.lio.estimator import Extrinsics
+from pierlio.lio.estimator_types import Extrinsics
 from pierlio.node.params import NodeParams
 from pierlio.recordings.convert import make_header, odometry_to_msg
 from pierlio.recordings.pointcloud2 import cloud_to_msg

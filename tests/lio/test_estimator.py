@@ -16,7 +16,8 @@ from pierlio.benchmarks.peers import run_kiss_icp
 from pierlio.drivers.t200 import T200Model
 from pierlio.drivers.types import GnssFix, ImuSample, OdometrySample, PointCloud
 from pierlio.lio.config import EstimatorConfig
-from pierlio.lio.estimator import Estimator, Extrinsics
+from pierlio.lio.estimator import Estimator
+from pierlio.lio.estimator_types import Extrinsics
 from pierlio.lio.run import RunResult, extrinsics_from_recording, run_estimator, sim_extras
 from pierlio.recordings.source import open_recording
 from pierlio.recordings.tf import odometry_pose
@@ -383,7 +384,7 @@ def test_fixes_lost_with_a_failed_smoother_update_are_not_counted_as_used(
     from gtsam.symbol_shorthand import V
 
     from pierlio.fusion.smoother import Smoother
-    from pierlio.lio.estimator import GNSS_BATCH_FAILED
+    from pierlio.lio.gnss_feed import GNSS_BATCH_FAILED
 
     update = Smoother.update
     poisoned: list[int] = []

@@ -17,7 +17,8 @@ from pierlio.fusion.preintegration import ImuBias
 from pierlio.fusion.records import KeyframeState
 from pierlio.lio import so3
 from pierlio.lio.config import EstimatorConfig
-from pierlio.lio.estimator import Estimator, EstimatorStats, Extrinsics
+from pierlio.lio.estimator import Estimator
+from pierlio.lio.estimator_types import EstimatorStats, Extrinsics
 from pierlio.lio.run import extrinsics_from_recording
 from pierlio.node.fast_odometry import BaseState, FastOdometry, Propagated, optimized_state
 from pierlio.node.live import LiveNode

@@ -19,7 +19,8 @@ from pierlio.drivers.types import ImuSample
 from pierlio.fusion.preintegration import ImuBias
 from pierlio.fusion.records import KeyframeState
 from pierlio.lio.config import EstimatorConfig
-from pierlio.lio.estimator import Estimator, EstimatorStats, Extrinsics
+from pierlio.lio.estimator import Estimator
+from pierlio.lio.estimator_types import EstimatorStats, Extrinsics
 from pierlio.node.clock import ClockMapper
 from pierlio.node.live import LiveNode
 from pierlio.node.params import NodeParams, load_node_params, nest, params_from_mapping, xyz_rpy_matrix

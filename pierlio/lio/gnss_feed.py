@@ -1,0 +1,86 @@
+"""The GNSS fixes on their way into the graph: held until the state nearest them is solved, screened, offered.
+
+Every fix offered is decided on once and the decision kept (``decisions``): used, or rejected with a reason. A
+fix the smoother's gate took but whose batch then failed is re-labelled, not counted as used.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, deque
+
+import numpy as np
+
+from pierlio.drivers.types import FixQuality, GnssFix
+from pierlio.fusion.gnss import fix_covariance
+from pierlio.fusion.smoother import Smoother
+from pierlio.lio.config import GnssUseParams
+from pierlio.lio.estimator_types import EstimatorStats
+
+GNSS_BATCH_FAILED = "dropped with its state's failed smoother update"  # a fix the gate took, lost with its batch
+LESS_PRECISE = "less precise than the estimate"
+
+
+class GnssFeed:
+    def __init__(self, params: GnssUseParams, stats: EstimatorStats) -> None:
+        self._params, self._stats = params, stats
+        self._waiting: deque[GnssFix] = deque()
+        self.decisions: list[tuple[GnssFix, bool, str]] = []  # every fix offered to the smoother, in order
+
+    def add(self, fix: GnssFix) -> None:
+        self._waiting.append(fix)
+
+    @property
+    def waiting(self) -> bool:
+        return bool(self._waiting)
+
+    def last_waiting_ns(self) -> int:
+        return max(fix.stamp_ns for fix in self._waiting)
+
+    def offer(self, smoother: Smoother, until_ns: int, k: int) -> tuple[int, int, str]:
+        """Offer the fixes up to ``until_ns`` to the graph at state ``k`` (already solved), each moved along
+        its velocity to the fix's time; the smoother's next update takes those it used. Returns (used,
+        rejected, the reasons with their counts as ``why:n;...``)."""
+        used = rejected = 0
+        reasons: Counter[str] = Counter()
+        while self._waiting and self._waiting[0].stamp_ns <= until_ns:
+            fix = self._waiting.popleft()
+            if self._less_precise_than_estimate(smoother, k, fix):
+                self.decisions.append((fix, False, LESS_PRECISE))
+                rejected += 1
+                reasons[LESS_PRECISE] += 1
+                continue
+            decision = smoother.add_gnss(k, fix)
+            self.decisions.append((fix, decision.used, decision.reason))
+            if decision.used:
+                used += 1
+            else:
+                rejected += 1
+                reasons[decision.reason] += 1
+        self._stats.gnss_used += used
+        self._stats.gnss_rejected.update(reasons)
+        return used, rejected, ";".join(f"{why}:{n}" for why, n in reasons.items())
+
+    def unuse(self, offered: int) -> None:
+        """The fixes offered since decision ``offered`` went down with their failed batch: say so, in the
+        decisions and the counts, instead of calling them used."""
+        for i in range(offered, len(self.decisions)):
+            fix, used, _ = self.decisions[i]
+            if used:
+                self.decisions[i] = (fix, False, GNSS_BATCH_FAILED)
+                self._stats.gnss_used -= 1
+                self._stats.gnss_rejected[GNSS_BATCH_FAILED] += 1
+
+    def _less_precise_than_estimate(self, smoother: Smoother, k: int, fix: GnssFix) -> bool:
+        """Once GNSS has aligned L to ENU: is the fix's claimed sigma many times the estimate's own?"""
+        enu_cov = smoother.T_ENU_L_covariance()
+        if enu_cov is None or fix.quality == FixQuality.NO_FIX:
+            return False  # still aligning: the alignment screens its fixes itself
+        cov = fix_covariance(fix)
+        if cov is None:
+            return False  # the smoother refuses it with its own reason
+        fix_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(cov[:2, :2]))))
+        pose = smoother.pose_covariance(k)[3:, 3:]
+        est_var = float(np.max(np.linalg.eigvalsh(pose))) + float(np.max(np.linalg.eigvalsh(enu_cov[3:, 3:])))
+        p = self._params
+        est_sigma = max(float(np.sqrt(max(est_var, 0.0))), p.estimate_sigma_floor_m)
+        return fix_sigma > p.max_sigma_ratio * est_sigma
