@@ -8,6 +8,7 @@ Geodetic triples are ``(lat_deg, lon_deg, h_m)`` with an ellipsoidal height, the
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,11 +102,20 @@ class Datum:
 
     @property
     def origin_ecef_m(self) -> FloatArray:
-        return geodetic_to_ecef([self.lat_deg, self.lon_deg, self.h_m])
+        return _datum_frame(self)[0]
 
     @property
     def R_ecef_enu(self) -> FloatArray:
-        return R_ecef_enu(self.lat_deg, self.lon_deg)
+        return _datum_frame(self)[1]
+
+
+@functools.lru_cache(maxsize=16)  # a run has one datum, and every fix converted asks for its frame
+def _datum_frame(datum: Datum) -> tuple[FloatArray, FloatArray]:
+    """(the datum's ECEF position, R_ecef_enu), read-only."""
+    origin = geodetic_to_ecef([datum.lat_deg, datum.lon_deg, datum.h_m])
+    R = R_ecef_enu(datum.lat_deg, datum.lon_deg)
+    origin.flags.writeable = R.flags.writeable = False
+    return origin, R
 
 
 def ecef_to_enu(xyz_m: npt.ArrayLike, datum: Datum) -> FloatArray:

@@ -8,6 +8,7 @@ d^2 = b^T (A P A^T + I)^-1 b is the squared Mahalanobis distance of the innovati
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 
@@ -20,6 +21,7 @@ from pierlio.fusion.noise import FloatArray
 JointCovariance = Callable[[list[int]], FloatArray]
 
 
+@functools.lru_cache(maxsize=64)  # scipy's ppf costs ~0.3 ms, asked at every fix with the same arguments
 def threshold(probability: float, dof: int) -> float:
     """The Mahalanobis distance (not squared) below which a consistent innovation falls with ``probability``."""
     return math.sqrt(float(chi2.ppf(probability, dof)))

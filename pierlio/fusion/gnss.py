@@ -21,7 +21,6 @@ from functools import partial
 
 import gtsam
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from pierlio.core.geodesy import Datum, geodetic_to_enu
 from pierlio.drivers.types import FixQuality, GnssFix
@@ -106,7 +105,8 @@ def measurement(fix: GnssFix, cov: FloatArray, datum: Datum) -> GnssMeasurement:
 
 def lever_arm(p_B_antenna: FloatArray, omega_B_rad_s: FloatArray, dt_s: float) -> FloatArray:
     """The antenna arm turned by the body rate over dt: Exp(omega dt) p."""
-    return np.asarray(Rotation.from_rotvec(omega_B_rad_s * dt_s).apply(p_B_antenna), dtype=np.float64)
+    rotvec = np.asarray(omega_B_rad_s, dtype=np.float64) * dt_s
+    return np.asarray(gtsam.Rot3.Expmap(rotvec).rotate(np.asarray(p_B_antenna, dtype=np.float64)), dtype=np.float64)
 
 
 def antenna_L(T_L_B: gtsam.Pose3, v_L: FloatArray, lever_B: FloatArray, dt_s: float) -> FloatArray:

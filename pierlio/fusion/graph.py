@@ -61,6 +61,9 @@ class GraphCore:
         # fix on the demo's 220 s bag (5.4 of its 34.7 s). States added since add next to nothing about it.
         self._enu_cov: FloatArray | None = None
         self._enu_touched = False  # the pending batch has a GNSS factor or the alignment
+        # Joint marginal covariances read since the last update, by their keys in order: a fix's screening
+        # and its gate read the same one.
+        self._joints: dict[tuple[int, ...], FloatArray] = {}
 
     def add_factor(self, factor: gtsam.NonlinearFactor, new_values: gtsam.Values | None = None) -> None:
         """Any other factor (an AHRS attitude prior, a zero-velocity update...) with the values it introduces;
@@ -95,7 +98,13 @@ class GraphCore:
         return gtsam.ISAM2(isam_params)
 
     def _joint(self, keys: list[int]) -> FloatArray:
-        return joint_covariance(self._isam, keys)
+        """The joint marginal covariance of ``keys`` in that order, as of the last update (read-only)."""
+        cached = self._joints.get(tuple(keys))
+        if cached is None:
+            cached = joint_covariance(self._isam, keys)
+            cached.flags.writeable = False
+            self._joints[tuple(keys)] = cached
+        return cached
 
     def _require_committed(self, k: int) -> None:
         if k not in self._committed.times_ns:

@@ -137,6 +137,7 @@ class Smoother(GnssSmoothing):
             self._committed = self._book.copy()  # fixes may have been buffered for the alignment
             return
         self._states.clear()
+        self._joints.clear()
         try:
             self._isam.update(self._new_factors, self._new_values)
             if self._correction:
@@ -181,6 +182,7 @@ class Smoother(GnssSmoothing):
         self._correction = self._enu_touched = False
         self._enu_cov = None
         self._isam = self._new_isam()
+        self._joints.clear()
         if theta is not None:
             try:
                 self._isam.update(self._graph, theta)

@@ -130,6 +130,21 @@ class GnssSmoothing(GraphCore):
             self._enu_cov.flags.writeable = False
         return self._enu_cov
 
+    def screening_covariances(self, k: int) -> tuple[FloatArray, FloatArray] | None:
+        """(X(k)'s, T_ENU_L's) 6x6 marginal covariances once aligned (None before): what a fix at keyframe
+        ``k`` is screened with before its gate. Where T_ENU_L's must be read afresh (GNSS or a correction
+        changed it), both come from the joint of X(k), V(k) and T_ENU_L that the gate then reads too: one
+        computation instead of three, in open water at every fix."""
+        if not self._enu_committed:
+            return None
+        self._require_committed(k)
+        if self._enu_cov is None:
+            joint = self._joint([X(k), V(k), E])
+            self._enu_cov = joint[9:, 9:].copy()
+            self._enu_cov.flags.writeable = False
+            return joint[:6, :6], self._enu_cov
+        return np.asarray(self._isam.marginalCovariance(X(k)), dtype=np.float64), self._enu_cov
+
     @property
     def alignment_outliers(self) -> list[int]:
         """Stamps of fixes accepted while aligning ('aligning') and then dropped by the alignment's own

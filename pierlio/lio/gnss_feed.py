@@ -72,14 +72,17 @@ class GnssFeed:
 
     def _less_precise_than_estimate(self, smoother: Smoother, k: int, fix: GnssFix) -> bool:
         """Once GNSS has aligned L to ENU: is the fix's claimed sigma many times the estimate's own?"""
-        enu_cov = smoother.T_ENU_L_covariance()
-        if enu_cov is None or fix.quality == FixQuality.NO_FIX:
-            return False  # still aligning: the alignment screens its fixes itself
+        if fix.quality == FixQuality.NO_FIX:
+            return False  # the smoother refuses it with its own reason
         cov = fix_covariance(fix)
         if cov is None:
-            return False  # the smoother refuses it with its own reason
+            return False  # likewise
+        covariances = smoother.screening_covariances(k)
+        if covariances is None:
+            return False  # still aligning: the alignment screens its fixes itself
+        pose_cov, enu_cov = covariances
         fix_sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(cov[:2, :2]))))
-        pose = smoother.pose_covariance(k)[3:, 3:]
+        pose = pose_cov[3:, 3:]
         est_var = float(np.max(np.linalg.eigvalsh(pose))) + float(np.max(np.linalg.eigvalsh(enu_cov[3:, 3:])))
         p = self._params
         est_sigma = max(float(np.sqrt(max(est_var, 0.0))), p.estimate_sigma_floor_m)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from typing import cast
 
 import gtsam
 import numpy as np
@@ -200,3 +201,40 @@ def test_the_enu_covariance_is_kept_until_gnss_or_a_correction_changes_it(run: R
     fresh = sm.T_ENU_L_covariance()
     assert fresh is not None and fresh is not after
     np.testing.assert_allclose(fresh, after, atol=1e-6)  # a consistent loop changed it by next to nothing
+
+
+def test_screening_reads_the_gates_joint_covariance_once(run: Run) -> None:
+    sm = estimate(run, gnss_params(), rtk).smoother
+    sm.update()  # the pending fixes enter: T_ENU_L's covariance must be read afresh
+    k = sm.latest
+    assert k is not None
+    covariances = sm.screening_covariances(k)
+    assert covariances is not None
+    pose_cov, enu_cov = covariances
+    # Blocks of the joint of X(k), V(k), T_ENU_L: the same as each variable's own marginal.
+    np.testing.assert_allclose(pose_cov, sm.pose_covariance(k), rtol=1e-6, atol=1e-12)
+    assert sm.T_ENU_L_covariance() is enu_cov  # kept for the next fixes
+    calls: list[list[int]] = []
+    real = sm._isam.jointMarginalCovariance
+
+    def counted(keys: list[int]) -> gtsam.JointMarginal:
+        calls.append(list(keys))
+        return real(keys)
+
+    sm._isam = cast(gtsam.ISAM2, _Spy(sm._isam, counted))
+    fix = run.fix(int(run.keyframe_ns[k]) + 50_000_000)
+    decision = sm.add_gnss(k, fix)
+    assert decision.used and calls == []  # the gate found the joint the screening had read
+    sm.update()  # a new estimate: the joint is read again
+    sm.screening_covariances(k)
+    assert len(calls) == 1
+
+
+class _Spy:
+    """An ISAM2 whose jointMarginalCovariance is counted; everything else is the real one."""
+
+    def __init__(self, isam: gtsam.ISAM2, joint: object) -> None:
+        self._isam, self.jointMarginalCovariance = isam, joint
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._isam, name)
