@@ -194,6 +194,8 @@ class Estimator:
         self.stats.scans += 1
         cloud = crop(cloud, self.config.frontend.min_range_m, self.config.frontend.max_range_m)
         initializing = self._smoother is None
+        if not initializing:
+            self._stage("crop", tic)
         try:
             if initializing:
                 self._initialize(cloud)
@@ -291,7 +293,9 @@ class Estimator:
         # per state (a second one, for the fixes alone, doubled the smoother's time with GNSS on). Those
         # nearer this scan wait until its state is solved, so a fix is gated against the state it is at.
         offered = len(self.gnss_decisions)
+        stage = time.perf_counter()
         used, rejected, reasons = self._gnss.offer(smoother, prev.t_ns + (ref - prev.t_ns) // 2, prev.k)
+        stage = self._stage("gnss", stage)
         pim = self._preint.preintegrate(imu.stamp_ns, imu.gyro_rad_s, imu.accel_m_s2, prev.t_ns, ref, prev.bias)
         k = self._k + 1
         between = None
@@ -302,6 +306,7 @@ class Estimator:
         smoother.add_keyframe(k, ref, pim, lidar_between=between)
         anchor = (self._T_reg_last, self._lidar_cov(reg)[3:, 3:], keyframe) if healthy else None
         self._priors.add(smoother, k, ref, anchor)
+        self._stage("factors", stage)  # the preintegration, the state's factors and priors
         self._k = k
         self._update(smoother, gnss_offered=offered)
         self._T_reg_state, self._chain_cov = self._T_reg_last, np.zeros((6, 6))
