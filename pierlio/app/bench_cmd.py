@@ -24,6 +24,8 @@ from pierlio.benchmarks.bench.runner import Engine
 from pierlio.benchmarks.bench.suite import SuiteSettings
 from pierlio.benchmarks.bench.sweep import expand, load_sweep
 from pierlio.core.errors import ConfigError
+from pierlio.core.model import load_model
+from pierlio.lio.config import EstimatorConfig
 from pierlio.recordings.topics import Topics
 from pierlio.sim.table2 import select_cases
 
@@ -48,6 +50,9 @@ TruthOpt = Annotated[str | None, typer.Option("--truth-topic", help="ground-trut
 EngineOpt = Annotated[EngineOption | None, typer.Option("--engine", help="hand the jobs to a running cluster")]
 AddressOpt = Annotated[str | None, typer.Option("--address", help="the cluster's scheduler address")]
 CacheOpt = Annotated[Path | None, typer.Option("--cache", help="simulated-bag cache (default: OUT/cache)")]
+ConfigOpt = Annotated[
+    Path | None, typer.Option("--config", help="estimator settings YAML for our variants, as `pierlio run` takes")
+]
 
 
 @contextmanager
@@ -75,12 +80,14 @@ def _run(
     engine: EngineOption | None,
     address: str | None,
     cache: Path | None,
+    config: Path | None = None,
 ) -> None:
     if bool(bags) == (sweep is not None):
         raise ConfigError("give either bag paths or --sweep SPEC (one of the two)")
     if not segment > 0:
         raise ConfigError(f"--segment must be a positive length in metres, not {segment}")
     names = resolve_estimators(estimators, DEFAULT_ESTIMATORS[kind])
+    settings_base = load_model(EstimatorConfig, config) if config is not None else None
     runner = Engine(workers, engine.value if engine else None, address)
     topics = Topics(truth=truth_topic) if truth_topic else Topics()
     failed: list[tuple[str, str]] = []
@@ -101,7 +108,9 @@ def _run(
         extra = {"sweep": spec.model_dump(), "cache_dir": str(cache_dir)}
     else:
         sources = [_source(p) for p in bags or []]
-    settings = SuiteSettings(names, segment, topics, runner)
+    settings = SuiteSettings(names, segment, topics, runner, estimator_config=settings_base)
+    if settings_base is not None:
+        extra["estimator_config"] = {"file": str(config), **settings_base.model_dump(mode="json")}
     command = "pierlio " + shlex.join(sys.argv[1:])
     with progress_bar(f"{kind}: {len(sources)} bag(s) x {len(names)} estimator(s)") as bar:
         task = bar.add_task("", total=None)
@@ -149,9 +158,10 @@ def drift(
     engine: EngineOpt = None,
     address: AddressOpt = None,
     cache: CacheOpt = None,
+    config: ConfigOpt = None,
 ) -> None:
     """Drift (% of distance per segment) versus the wave-induced roll/pitch rate, one curve per estimator."""
-    _run("drift", bags, sweep, out, estimators, segment, workers, truth_topic, engine, address, cache)
+    _run("drift", bags, sweep, out, estimators, segment, workers, truth_topic, engine, address, cache, config)
 
 
 @bench_app.command()
@@ -166,9 +176,10 @@ def gnss(
     engine: EngineOpt = None,
     address: AddressOpt = None,
     cache: CacheOpt = None,
+    config: ConfigOpt = None,
 ) -> None:
     """ATE and drift with and without GNSS factors, open sea and under the pier separately."""
-    _run("gnss", bags, sweep, out, estimators, segment, workers, truth_topic, engine, address, cache)
+    _run("gnss", bags, sweep, out, estimators, segment, workers, truth_topic, engine, address, cache, config)
 
 
 @bench_app.command()
@@ -182,9 +193,10 @@ def speed(
     engine: EngineOpt = None,
     address: AddressOpt = None,
     cache: CacheOpt = None,
+    config: ConfigOpt = None,
 ) -> None:
     """Processing time per scan and real-time factor per estimator, with the ratio to plain kiss-icp."""
-    _run("speed", bags, sweep, out, estimators, 5.0, workers, truth_topic, engine, address, cache)
+    _run("speed", bags, sweep, out, estimators, 5.0, workers, truth_topic, engine, address, cache, config)
 
 
 @bench_app.command()

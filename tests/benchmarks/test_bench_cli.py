@@ -6,10 +6,11 @@ from pathlib import Path
 
 import pytest
 
-from pierlio.benchmarks.bench.estimators import estimator_names, resolve_estimators
+from pierlio.benchmarks.bench.estimators import estimator_names, ours_config, resolve_estimators
 from pierlio.benchmarks.bench.sweep import SweepSpec, expand, load_sweep
 from pierlio.core.errors import ConfigError
 from pierlio.drivers.types import ImuSample
+from pierlio.lio.config import EstimatorConfig, LoopParams
 from pierlio.recordings.writer import BagWriter
 from tests.app.test_cli import pierlio
 
@@ -89,3 +90,24 @@ def test_resolve_estimators() -> None:
     assert resolve_estimators("kiss-icp, ours,ours") == ["kiss-icp", "ours"]
     assert resolve_estimators("all") == estimator_names()
     assert resolve_estimators(None, ["ours"]) == ["ours"]
+
+
+def test_ours_config_keeps_the_base_and_applies_the_variant() -> None:
+    base = EstimatorConfig(deskew="none", loops=LoopParams(min_path_m=3.0))
+    assert ours_config("ours", base) == base
+    no_loops = ours_config("ours-no-loops", base)
+    assert not no_loops.loops.enabled and no_loops.loops.min_path_m == 3.0 and no_loops.deskew == "none"
+    assert ours_config("ours-no-gnss").use_gnss is False and ours_config("ours-no-gnss").deskew == "imu"
+
+
+def test_a_bad_estimator_config_is_one_line(imu_only_bag: Path, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("frontend:\n  max_iteratons: 3\n")
+    proc = pierlio("bench", "drift", str(imu_only_bag), "--out", str(tmp_path / "out"), "--config", str(bad))
+    assert proc.returncode == 1
+    assert "max_iteratons" in _one_error_line(proc.stderr)
+    assert not (tmp_path / "out").exists()  # refused before anything started
+    proc = pierlio(
+        "bench", "speed", str(imu_only_bag), "--out", str(tmp_path / "out"), "--config", str(tmp_path / "none.yaml")
+    )
+    assert proc.returncode == 1 and "none.yaml" in _one_error_line(proc.stderr)

@@ -15,10 +15,12 @@ from pierlio.benchmarks.bench.estimators import EstimateRun
 from pierlio.benchmarks.bench.report import regenerate
 from pierlio.benchmarks.bench.results import Results, read_results
 from pierlio.benchmarks.bench.runner import Engine
-from pierlio.benchmarks.bench.suite import SuiteSettings
+from pierlio.benchmarks.bench.suite import RunJob, SuiteSettings, execute
 from pierlio.benchmarks.bench.sweep import SweepSpec
 from pierlio.benchmarks.foxglove_mcap import read_results_summary
+from pierlio.lio.config import EstimatorConfig
 from pierlio.recordings.recording import Recording
+from pierlio.recordings.topics import Topics
 
 SPEC = SweepSpec(scenario="under-pier", duration_s=15.0, wave_height_m=[0.2], sway_suppression=[False])
 
@@ -111,3 +113,16 @@ def test_speed_is_pooled_per_estimator_with_the_ratio_to_kiss_icp(bench: tuple[P
     assert rows["kiss-icp"].ratio_to_kiss_icp == pytest.approx(1.0)
     assert rows["ours"].ratio_to_kiss_icp == pytest.approx(rows["ours"].ms_per_scan / rows["kiss-icp"].ms_per_scan)
     assert rows["ours"].realtime_factor == pytest.approx(runs["ours"].duration_s / runs["ours"].processing_s)
+
+
+def test_our_variants_start_from_the_users_settings(bench: tuple[Path, Path, Results]) -> None:
+    root, _, _ = bench
+    made = sweep_bags(SPEC, root / "cache", Engine(1))
+    assert made.generated == 0  # the fixture's bag, from the cache
+    base = EstimatorConfig(deskew="none", state_interval_s=0.5)
+    job = RunJob(made.bags[0], "ours-no-gnss", Topics(), base)
+    run = execute(job)
+    assert isinstance(run, EstimateRun)
+    # The variant's own change on top of the user's: deskew off from the file, GNSS off from the variant.
+    assert run.config == {"deskew": "none", "use_gnss": False, "loops": True}
+    assert len(run.stamps_ns) > 0

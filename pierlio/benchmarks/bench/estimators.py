@@ -110,20 +110,27 @@ def _genz_icp(recording: Recording) -> EstimateRun:
     return _peer(run_sweep_odometry(recording, "genz-icp", odometry), "genz_icp.GenZICP")
 
 
-def _variant(**update: object) -> EstimatorConfig:
-    base = EstimatorConfig()
-    if "loops" in update:
-        update["loops"] = base.loops.model_copy(update={"enabled": update["loops"]})
-    return base.model_copy(update=update)
-
-
-ESTIMATORS: dict[str, Adapter] = {
-    "ours": _ours("ours", EstimatorConfig()),
-    "ours-no-deskew": _ours("ours-no-deskew", _variant(deskew="none")),
-    "ours-no-gnss": _ours("ours-no-gnss", _variant(use_gnss=False)),
-    "ours-no-loops": _ours("ours-no-loops", _variant(loops=False)),
-    "kiss-icp": _kiss_icp,
+# Our variants: what each changes on the settings it starts from (the built-in ones, or the user's --config).
+OURS_VARIANTS: dict[str, dict[str, object]] = {
+    "ours": {},
+    "ours-no-deskew": {"deskew": "none"},
+    "ours-no-gnss": {"use_gnss": False},
+    "ours-no-loops": {"loops": False},
 }
+
+
+def ours_config(name: str, base: EstimatorConfig | None = None) -> EstimatorConfig:
+    """The settings our variant ``name`` runs with: ``base`` (the built-in settings when None) with the
+    variant's one change."""
+    settings = base if base is not None else EstimatorConfig()
+    update = dict(OURS_VARIANTS[name])
+    if "loops" in update:
+        update["loops"] = settings.loops.model_copy(update={"enabled": update["loops"]})
+    return settings.model_copy(update=update)
+
+
+ESTIMATORS: dict[str, Adapter] = {name: _ours(name, ours_config(name)) for name in OURS_VARIANTS}
+ESTIMATORS["kiss-icp"] = _kiss_icp
 # Peers from PyPI join only where they are installed (genz-icp is a compiled wheel; not every platform has one).
 if importlib.util.find_spec("genz_icp") is not None:
     ESTIMATORS["genz-icp"] = _genz_icp
@@ -146,8 +153,11 @@ def resolve_estimators(spec: str | None, default: list[str] | None = None) -> li
     return list(dict.fromkeys(names))
 
 
-def run_adapter(name: str, recording: Recording) -> EstimateRun:
-    """Run the estimator called ``name`` on ``recording``."""
+def run_adapter(name: str, recording: Recording, base: EstimatorConfig | None = None) -> EstimateRun:
+    """Run the estimator called ``name`` on ``recording``; our variants start from ``base`` when given (the
+    peers have settings of their own)."""
     if name not in ESTIMATORS:
         raise ConfigError(f"unknown estimator '{name}' (available: {', '.join(estimator_names())})")
+    if base is not None and name in OURS_VARIANTS:
+        return _ours(name, ours_config(name, base))(recording)
     return ESTIMATORS[name](recording)

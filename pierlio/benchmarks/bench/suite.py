@@ -28,6 +28,7 @@ from pierlio.benchmarks.bench.results import (
 )
 from pierlio.benchmarks.bench.runner import Engine, Outcome, Progress, run_all
 from pierlio.benchmarks.bench.speed import speed_rows
+from pierlio.lio.config import EstimatorConfig
 from pierlio.recordings.source import open_recording
 from pierlio.recordings.topics import Topics
 
@@ -39,6 +40,7 @@ class SuiteSettings:
     topics: Topics = field(default_factory=Topics)
     engine: Engine = field(default_factory=Engine)
     rate_bins: int = 6
+    estimator_config: EstimatorConfig | None = None  # our variants' starting settings (None: built-in)
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,7 @@ class RunJob:
     source: BagSource
     estimator: str
     topics: Topics
+    estimator_config: EstimatorConfig | None = None
 
 
 @dataclass
@@ -63,7 +66,7 @@ def execute(job: BagJob | RunJob) -> BagInfo | EstimateRun:
     if isinstance(job, BagJob):
         return prepare_bag(job)
     with open_recording(job.source.path, job.topics) as recording:
-        return run_adapter(job.estimator, recording)
+        return run_adapter(job.estimator, recording, job.estimator_config)
 
 
 def evaluate(
@@ -75,7 +78,11 @@ def evaluate(
 ) -> Evaluation:
     """Run everything, score it, write each run's results.mcap under ``folder/runs``."""
     jobs: list[tuple[str, BagJob | RunJob]] = [(f"{b.name}: truth", BagJob(b, settings.topics)) for b in bags]
-    jobs += [(f"{b.name}: {e}", RunJob(b, e, settings.topics)) for b in bags for e in settings.estimators]
+    jobs += [
+        (f"{b.name}: {e}", RunJob(b, e, settings.topics, settings.estimator_config))
+        for b in bags
+        for e in settings.estimators
+    ]
     outcomes = run_all(execute, jobs, settings.engine, progress)
     infos: dict[str, Outcome[BagInfo | EstimateRun]] = {}
     runs: list[RunData] = []
