@@ -79,6 +79,12 @@ def test_the_example_sweep_expands_to_its_product(tmp_path: Path) -> None:
     assert expand(spec, tmp_path) == points  # and the same one on every expansion
 
 
+@pytest.mark.parametrize("spec_file", sorted((REPO / "config" / "sweeps").glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_sweep_expands(spec_file: Path, tmp_path: Path) -> None:
+    points = expand(load_sweep(spec_file), tmp_path)
+    assert points and len({p.bag for p in points}) == len(points)
+
+
 def test_sweep_values_are_validated_by_the_scenario() -> None:
     with pytest.raises(ConfigError, match="height_m"):
         expand(SweepSpec(wave_height_m=[5.0]), Path("unused"))
