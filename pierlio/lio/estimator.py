@@ -215,8 +215,19 @@ class Estimator:
         self._init.add_scan(cloud, self.imu)
         self.stats.init_attempts = self._init.attempts
         self.stats.init_failure = self._init.last_failure
-        if self._init.result is not None:
+        if self._init.result is None:
+            return
+        try:
             self._start_smoother(self._init.result)
+        except PierlioError as err:
+            # The window's smoother could not be solved: start a new window from scratch (its map too, now in
+            # a frame that no longer exists). Trying again with the same scans plus one, at every scan, made
+            # the window grow, each attempt registering all of it again: a reset loop slower than real time.
+            self.stats.smoother_errors += 1
+            self._init.restart(f"the smoother could not start from the window: {str(err)[:120]}")
+            self.stats.init_failure = self._init.last_failure
+            self._frontend.local_map.clear()
+            raise
 
     def _start_smoother(self, result: InitResult) -> None:
         smoother = Smoother(self.config.fusion, self.ex.p_B_antenna)

@@ -80,6 +80,13 @@ class Initializer:
         self._strapdown = Strapdown(self.T_B_imu, gravity_L=np.zeros(3))
         self._increments: dict[tuple[int, int, bytes], tuple[FloatArray, FloatArray]] = {}
 
+    def restart(self, reason: str) -> None:
+        """Forget the window (its result could not be used, for ``reason``); the next scan begins a new one."""
+        self.scans.clear()
+        self._increments.clear()
+        self.result = None
+        self.last_failure = reason
+
     def add_scan(self, cloud: PointCloud, imu: ImuBuffer) -> None:
         ref_ns = reference_time_ns(cloud)
         if not self.scans:

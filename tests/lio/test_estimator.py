@@ -408,3 +408,40 @@ def test_fixes_lost_with_a_failed_smoother_update_are_not_counted_as_used(
     assert result.stats.gnss_used == sum(used for _, used, _ in result.gnss_decisions)
     assert result.stats.gnss_rejected[GNSS_BATCH_FAILED] == len(lost)
     assert len(result.stamps_ns) >= 0.9 * result.stats.scans  # the run went on past the failure
+
+
+def test_a_smoother_that_cannot_start_begins_a_new_window_not_a_loop(
+    wavy_pier: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The first window's smoother is made unsolvable (a NaN prior in its batch). The estimator must give
+    that window up and start a new one, not retry with the same scans plus one at every scan (a window
+    growing without end, each attempt re-registering all of it: 227 s for a 60 s bag when Cholesky made
+    every start fail)."""
+    import gtsam
+    from gtsam.symbol_shorthand import V
+
+    from pierlio.fusion.smoother import Smoother
+
+    update = Smoother.update
+    poisoned: list[int] = []  # the first stamp of the window made unsolvable
+
+    def poison_window(self: Smoother) -> None:
+        # Any start from the first window (its first scan's stamp) fails, as a window does that cannot be
+        # solved; a start from a new window does not. Fault injection through the pending batch.
+        first = self._book.times_ns.get(0)
+        if not self._committed_keys and first is not None and (not poisoned or poisoned[0] == first):
+            noise = gtsam.noiseModel.Isotropic.Sigma(3, 0.1)
+            self._new_factors.add(gtsam.PriorFactorVector(V(0), np.full(3, np.nan), noise))
+            poisoned[:] = [first]
+        update(self)
+
+    monkeypatch.setattr(Smoother, "update", poison_window)
+    with open_recording(wavy_pier) as rec:
+        result = run_estimator(rec, EstimatorConfig(use_gnss=False))
+    stats = result.stats
+    failed = {why: n for why, n in stats.scans_dropped.items() if "indeterminate" in why}
+    assert poisoned and sum(failed.values()) == stats.smoother_errors == 1, stats.scans_dropped
+    assert len(result.stamps_ns) >= 0.7 * stats.scans, (len(result.stamps_ns), stats.scans)
+    assert stats.processing_s < result.duration_s  # still faster than real time
+    ate_m = ate(result.stamps_ns, result.T_L_B, result.truth_stamps_ns, result.truth_T).rmse_m
+    assert ate_m < 0.15, ate_m
