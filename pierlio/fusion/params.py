@@ -93,7 +93,8 @@ class SmootherParams(StrictModel):
     partial_relinearization_check: bool = True
     # QR, not Cholesky: Cholesky of the normal equations squares the condition number of the IMU factors'
     # information, and on a 40 s synthetic run GTSAM 4.3 reported an indeterminate system after ~220
-    # keyframes with Cholesky and never with QR.
+    # keyframes with Cholesky and never with QR. On the evaluation sweeps (2026-12-21) Cholesky could not
+    # start the smoother on any calm open-sea square (no trajectory on 4 of 4), for 25-35 % less smoother time.
     factorization: Literal["cholesky", "qr"] = "qr"
     # A loop closure or the GNSS alignment moves many states at once: iterate more then (iSAM2 takes one
     # Gauss-Newton step per update), until the latest pose moves less than the tolerance.
