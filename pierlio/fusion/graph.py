@@ -95,6 +95,9 @@ class GraphCore:
         isam_params.relinearizeSkip = sp.relinearize_skip
         isam_params.setFactorization(sp.factorization.upper())
         isam_params.enablePartialRelinearizationCheck = sp.partial_relinearization_check
+        gauss_newton = gtsam.ISAM2GaussNewtonParams()
+        gauss_newton.setWildfireThreshold(sp.wildfire_threshold)
+        isam_params.setOptimizationParams(gauss_newton)
         return gtsam.ISAM2(isam_params)
 
     def _joint(self, keys: list[int]) -> FloatArray:

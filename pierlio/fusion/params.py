@@ -88,6 +88,10 @@ class SmootherParams(StrictModel):
     relinearize_threshold_accel_bias_m_s2: float = Field(0.005, gt=0.0)
     relinearize_threshold_gyro_bias_rad_s: float = Field(0.001, gt=0.0)
     relinearize_skip: int = Field(1, ge=1)
+    # iSAM2's back-substitution stops below a clique whose solution changed less than this (GTSAM's default).
+    # On the demo's bag 0.01 cut the smoother's time by ~12 % (0.0302 -> 0.0294 m ATE); not yet checked on the
+    # evaluation sweeps (config/sweeps/eval-*.yaml), hence the default.
+    wildfire_threshold: float = Field(0.001, ge=0.0)
     # Check only the variables near the top of the Bayes tree for relinearization (GTSAM's speed option:
     # without it every update scans every variable).
     partial_relinearization_check: bool = True

@@ -38,3 +38,13 @@ def test_quality_names_map_to_the_driver_enum() -> None:
     p = validate_mapping(GnssParams, {"min_quality": "dgnss", "align_min_quality": "rtk_fixed"}, "x")
     assert p.min_fix_quality is FixQuality.DGNSS and p.align_min_fix_quality is FixQuality.RTK_FIXED
     assert InitialPriorSigmas().yaw_rad < InitialPriorSigmas().roll_pitch_rad  # the gauge is tight, tilt is not
+
+
+def test_the_wildfire_threshold_is_a_setting_and_a_negative_one_is_refused() -> None:
+    from pierlio.fusion.smoother import Smoother
+
+    with pytest.raises(ConfigError, match="wildfire_threshold"):
+        validate_mapping(FusionParams, {"smoother": {"wildfire_threshold": -0.1}}, "fusion.yaml")
+    params = validate_mapping(FusionParams, {"smoother": {"wildfire_threshold": 0.01}}, "fusion.yaml")
+    assert params.smoother.wildfire_threshold == 0.01
+    assert Smoother(params).latest is None  # iSAM2 accepts it
