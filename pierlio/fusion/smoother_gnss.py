@@ -148,8 +148,14 @@ class GnssSmoothing(GraphCore):
     @property
     def alignment_outliers(self) -> list[int]:
         """Stamps of fixes accepted while aligning ('aligning') and then dropped by the alignment's own
-        consistency check: they never entered the graph."""
-        return list(self._book.alignment_outliers)
+        consistency check, as of the last update: they never entered the graph."""
+        return list(self._committed.alignment_outliers)
+
+    @property
+    def awaiting_alignment(self) -> list[int]:
+        """Stamps of fixes accepted while aligning and still held, as of the last update: they enter the graph
+        only once the boat has moved far enough with good fixes for L to be aligned to ENU."""
+        return [b.meas.stamp_ns for b in self._committed.buffer]
 
     @property
     def datum(self) -> Datum | None:

@@ -72,6 +72,7 @@ class Estimator:
         self._finished: list[tuple[int, FloatArray]] = []  # states of smoothers retired by a recovery
         self._frontend_poses: list[tuple[int, FloatArray]] = []  # (scan time, the pose the front end carried)
         self._priors = StatePriors(config, extrinsics.T_B_imu[:3, :3], self.stats)
+        self._state_records: dict[int, ScanRecord] = {}  # each state's own record, for its GNSS counts
 
     # ---- input -------------------------------------------------------------------------------------------
 
@@ -105,10 +106,15 @@ class Estimator:
             until = self._gnss.last_waiting_ns()
             offered = len(self.gnss_decisions)
             try:
-                self._gnss.offer(self._smoother, until, self._k)
+                used, rejected, reasons = self._gnss.offer(self._smoother, until, self._k)
                 self._update(self._smoother, gnss_offered=offered)
+                record = self._state_records.get(self._k)
+                if record is not None:  # in the last state's counts, as the fixes offered at every other state
+                    record.count_gnss(used, rejected, reasons)
             except PierlioError as err:
                 self.stats.scans_dropped["the last GNSS fixes: " + str(err)[:80]] += 1
+        if self._smoother is not None:
+            self._settle_gnss(self._smoother, final=True)
 
     # ---- output ------------------------------------------------------------------------------------------
 
@@ -256,6 +262,7 @@ class Estimator:
         for i, scan in enumerate(result.scans):
             self._loops.consider(i, scan.stamp_ns, scan.points_B, result.T_L_B[i][:3, 3])
             self.records.append(ScanRecord.of(scan.stamp_ns, i, scan.registration, True, INIT_REASON, 0.0))
+            self._state_records[i] = self.records[-1]
         self.stats.states = len(result.scans)
 
     def _track(self, cloud: PointCloud, tic: float) -> None:
@@ -320,6 +327,7 @@ class Estimator:
         self._stage("factors", stage)  # the preintegration, the state's factors and priors
         self._k = k
         self._update(smoother, gnss_offered=offered)
+        self._settle_gnss(smoother, final=False)
         self._T_reg_state, self._chain_cov = self._T_reg_last, np.zeros((6, 6))
         loop = ""
         state = smoother.state(k)
@@ -330,9 +338,11 @@ class Estimator:
         self._trim_imu(prev.t_ns)
         self.stats.states += 1
         record = ScanRecord.of(ref, k, reg, healthy, reason, (time.perf_counter() - tic) * 1e3)
-        record.gnss_used, record.gnss_rejected, record.gnss_reasons, record.loop_closure = used, rejected, reasons, loop
+        record.count_gnss(used, rejected, reasons)
+        record.loop_closure = loop
         record.keyframe = keyframe
         self.records.append(record)
+        self._state_records[k] = record
 
     def _trim_imu(self, t_ns: int) -> None:
         history = self.config.imu_history_s
@@ -402,6 +412,7 @@ class Estimator:
         # Diverged: keep what was estimated so far, restart the smoother at the last registered pose, at rest
         # under the loose initial velocity prior, with the last bias. No re-initialization window is needed.
         self.stats.recoveries += 1
+        self._settle_gnss(smoother, final=True)
         keys, poses = self._keyed_poses()
         self._finished += [(smoother.state(key).t_ns, pose) for key, pose in zip(keys, poses, strict=True)]
         self._finished += self._chain.retire(self._state_pose)
@@ -412,6 +423,14 @@ class Estimator:
         self._smoother, self._k = fresh, k + 1
         self._T_reg_state, self._t_scan_last = self._T_reg_last, state.t_ns + 1
         self._chain_cov = np.zeros((6, 6))
+
+    def _settle_gnss(self, smoother: Smoother, final: bool) -> None:
+        """The fixes held for the alignment that never entered the graph: no longer counted as used, in the
+        decisions and in the records of the states they were offered at (gnss_feed.GnssFeed.settle)."""
+        for k, reason in self._gnss.settle(smoother, final):
+            record = self._state_records.get(k)
+            if record is not None:
+                record.count_gnss(-1, 1, f"{reason}:1")
 
     def _lidar_cov(self, reg: RegistrationResult) -> FloatArray:
         return scan_health.lidar_covariance(reg, self.config.health)

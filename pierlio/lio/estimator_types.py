@@ -56,6 +56,16 @@ class ScanRecord:
             gnss_used=0, gnss_rejected=0, gnss_reasons="", loop_closure="", processing_ms=ms,
         )  # fmt: skip
 
+    def count_gnss(self, used: int, rejected: int, reasons: str) -> None:
+        """Add to the GNSS counts (negative to take back a fix counted as used); ``reasons`` as ``why:n;...``."""
+        self.gnss_used += used
+        self.gnss_rejected += rejected
+        counts: dict[str, int] = {}
+        for item in filter(None, f"{self.gnss_reasons};{reasons}".split(";")):
+            why, _, n = item.rpartition(":")
+            counts[why] = counts.get(why, 0) + int(n)
+        self.gnss_reasons = ";".join(f"{why}:{n}" for why, n in counts.items())
+
 
 @dataclass
 class EstimatorStats:

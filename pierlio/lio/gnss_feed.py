@@ -1,23 +1,42 @@
 """The GNSS fixes on their way into the graph: held until the state nearest them is solved, screened, offered.
 
 Every fix offered is decided on once and the decision kept (``decisions``): used, or rejected with a reason. A
-fix the smoother's gate took but whose batch then failed is re-labelled, not counted as used.
+fix the smoother's gate took but whose batch then failed is re-labelled, not counted as used; so is a fix held
+for the ENU alignment ('aligning') that the alignment then dropped as inconsistent, or that was still held when
+its smoother ended (the boat never travelled far enough with good fixes to align): neither entered the graph.
 """
 
 from __future__ import annotations
 
 from collections import Counter, deque
+from typing import Protocol
 
 import numpy as np
+import numpy.typing as npt
 
 from pierlio.drivers.types import FixQuality, GnssFix
-from pierlio.fusion.gnss import fix_covariance
-from pierlio.fusion.smoother import Smoother
+from pierlio.fusion.gnss import ALIGNING, Decision, fix_covariance
 from pierlio.lio.config import GnssUseParams
 from pierlio.lio.estimator_types import EstimatorStats
 
 GNSS_BATCH_FAILED = "dropped with its state's failed smoother update"  # a fix the gate took, lost with its batch
 LESS_PRECISE = "less precise than the estimate"
+ALIGNMENT_OUTLIER = "dropped by the ENU alignment as inconsistent"
+NEVER_ALIGNED = "held for an ENU alignment that never came"
+
+
+class GnssGraph(Protocol):
+    """What the feed needs of the smoother (fusion/smoother_gnss.py)."""
+
+    def screening_covariances(self, k: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]] | None: ...
+
+    def add_gnss(self, k: int, fix: GnssFix) -> Decision: ...
+
+    @property
+    def alignment_outliers(self) -> list[int]: ...
+
+    @property
+    def awaiting_alignment(self) -> list[int]: ...
 
 
 class GnssFeed:
@@ -25,6 +44,8 @@ class GnssFeed:
         self._params, self._stats = params, stats
         self._waiting: deque[GnssFix] = deque()
         self.decisions: list[tuple[GnssFix, bool, str]] = []  # every fix offered to the smoother, in order
+        self.states: list[int] = []  # the state each decision's fix was offered at
+        self._outliers_seen = 0
 
     def add(self, fix: GnssFix) -> None:
         self._waiting.append(fix)
@@ -36,7 +57,7 @@ class GnssFeed:
     def last_waiting_ns(self) -> int:
         return max(fix.stamp_ns for fix in self._waiting)
 
-    def offer(self, smoother: Smoother, until_ns: int, k: int) -> tuple[int, int, str]:
+    def offer(self, smoother: GnssGraph, until_ns: int, k: int) -> tuple[int, int, str]:
         """Offer the fixes up to ``until_ns`` to the graph at state ``k`` (already solved), each moved along
         its velocity to the fix's time; the smoother's next update takes those it used. Returns (used,
         rejected, the reasons with their counts as ``why:n;...``)."""
@@ -45,12 +66,12 @@ class GnssFeed:
         while self._waiting and self._waiting[0].stamp_ns <= until_ns:
             fix = self._waiting.popleft()
             if self._less_precise_than_estimate(smoother, k, fix):
-                self.decisions.append((fix, False, LESS_PRECISE))
+                self._decide(fix, k, False, LESS_PRECISE)
                 rejected += 1
                 reasons[LESS_PRECISE] += 1
                 continue
             decision = smoother.add_gnss(k, fix)
-            self.decisions.append((fix, decision.used, decision.reason))
+            self._decide(fix, k, decision.used, decision.reason)
             if decision.used:
                 used += 1
             else:
@@ -64,13 +85,42 @@ class GnssFeed:
         """The fixes offered since decision ``offered`` went down with their failed batch: say so, in the
         decisions and the counts, instead of calling them used."""
         for i in range(offered, len(self.decisions)):
-            fix, used, _ = self.decisions[i]
-            if used:
-                self.decisions[i] = (fix, False, GNSS_BATCH_FAILED)
-                self._stats.gnss_used -= 1
-                self._stats.gnss_rejected[GNSS_BATCH_FAILED] += 1
+            self._relabel(i, GNSS_BATCH_FAILED)
 
-    def _less_precise_than_estimate(self, smoother: Smoother, k: int, fix: GnssFix) -> bool:
+    def settle(self, smoother: GnssGraph, final: bool) -> list[tuple[int, str]]:
+        """Re-label the fixes held for the alignment that never entered ``smoother``'s graph (after a
+        successful update): those the alignment dropped, and, when ``final`` (the smoother ends), those still
+        held. Returns (the state each was offered at, the new reason)."""
+        outliers = smoother.alignment_outliers
+        dropped = set(outliers[self._outliers_seen :])
+        self._outliers_seen = len(outliers)
+        held = set(smoother.awaiting_alignment) if final else set()
+        if final:
+            self._outliers_seen = 0  # the next smoother's list starts empty
+        if not (dropped or held):
+            return []
+        changed = []
+        for i, (fix, used, why) in enumerate(self.decisions):
+            if not used or why != ALIGNING:
+                continue
+            if fix.stamp_ns in dropped or fix.stamp_ns in held:
+                reason = ALIGNMENT_OUTLIER if fix.stamp_ns in dropped else NEVER_ALIGNED
+                self._relabel(i, reason)
+                changed.append((self.states[i], reason))
+        return changed
+
+    def _decide(self, fix: GnssFix, k: int, used: bool, why: str) -> None:
+        self.decisions.append((fix, used, why))
+        self.states.append(k)
+
+    def _relabel(self, i: int, reason: str) -> None:
+        fix, used, _ = self.decisions[i]
+        if used:
+            self.decisions[i] = (fix, False, reason)
+            self._stats.gnss_used -= 1
+            self._stats.gnss_rejected[reason] += 1
+
+    def _less_precise_than_estimate(self, smoother: GnssGraph, k: int, fix: GnssFix) -> bool:
         """Once GNSS has aligned L to ENU: is the fix's claimed sigma many times the estimate's own?"""
         if fix.quality == FixQuality.NO_FIX:
             return False  # the smoother refuses it with its own reason

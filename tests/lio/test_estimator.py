@@ -410,6 +410,36 @@ def test_fixes_lost_with_a_failed_smoother_update_are_not_counted_as_used(
     assert len(result.stamps_ns) >= 0.9 * result.stats.scans  # the run went on past the failure
 
 
+def test_fixes_held_for_an_alignment_that_never_came_are_not_counted_as_used(wavy_pier: Path) -> None:
+    """A fix offered before L is aligned to ENU is held until the boat has travelled far enough with good
+    fixes (``align_baseline_m``); a run that ends first (here the bag's first 7 s: ~1.5 m at 0.3 m/s) put none
+    of them into the graph. Before, they were reported as used: 'GPS used' on a run that never used it."""
+    from pierlio.lio.gnss_feed import NEVER_ALIGNED
+
+    with open_recording(wavy_pier) as rec:
+        estimator, t0_ns = Estimator(EstimatorConfig(use_gnss=True), extrinsics_from_recording(rec)), None
+        for item in rec.measurements({"scan", "imu", "gnss"}):
+            t0_ns = item.log_ns if t0_ns is None else t0_ns
+            if item.log_ns > t0_ns + 7 * SECOND:
+                break
+            if isinstance(item.record, ImuSample):
+                estimator.add_imu(item.record)
+            elif isinstance(item.record, PointCloud):
+                estimator.add_scan(item.record)
+            elif isinstance(item.record, GnssFix):
+                estimator.add_gnss(item.record)
+        estimator.finish()
+    held = [fix for fix, used, why in estimator.gnss_decisions if why == NEVER_ALIGNED]
+    assert estimator.initialized and estimator.T_ENU_L() is None
+    assert len(held) >= 5  # RTK at 1 Hz in open water after the initialization
+    assert not any(used for _, used, _ in estimator.gnss_decisions)
+    assert estimator.stats.gnss_used == 0 and estimator.stats.gnss_rejected[NEVER_ALIGNED] == len(held)
+    # keyframes.csv says the same as the summary
+    assert sum(r.gnss_used for r in estimator.records) == 0
+    assert sum(r.gnss_rejected for r in estimator.records) == len(estimator.gnss_decisions)
+    assert sum(f"{NEVER_ALIGNED}:" in r.gnss_reasons for r in estimator.records) >= 1
+
+
 def test_a_smoother_that_cannot_start_begins_a_new_window_not_a_loop(
     wavy_pier: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
