@@ -39,6 +39,7 @@ class EstimatorSnapshot:
     gnss_used: int = 0
     gnss_rejected: dict[str, int] = field(default_factory=dict)
     last_gnss: str = ""
+    gnss_aligned: bool = False  # L aligned to ENU: until then the fixes taken are held, not yet in the graph
     degenerate: bool = False
     min_eigenvalue: float = 0.0
     condition_number: float = 0.0
@@ -90,12 +91,15 @@ def gnss_status(store: Typestore, s: EstimatorSnapshot, use_gnss: bool) -> Any:
     rejected = sum(s.gnss_rejected.values())
     if not use_gnss:
         level, message = OK, "GNSS not used (use_gnss false)"
+    elif s.gnss_used and not s.gnss_aligned:
+        held = f"{s.gnss_used} fixes held until L is aligned to ENU (after a few metres of travel)"
+        level, message = WARN, f"{held}, {rejected} rejected"
     elif s.gnss_used:
         level, message = OK, f"{s.gnss_used} fixes used, {rejected} rejected"
     else:
         level, message = WARN, f"no fix used yet ({rejected} rejected)"
     values = {"used": s.gnss_used, "rejected": rejected, "rejections": s.gnss_rejected or "none",
-              "last_decision": s.last_gnss or "none"}  # fmt: skip
+              "last_decision": s.last_gnss or "none", "enu_aligned": s.gnss_aligned}  # fmt: skip
     return _status(store, level, "gnss", message, values)
 
 

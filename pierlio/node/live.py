@@ -251,6 +251,7 @@ class LiveNode:
             smoother_errors=st.smoother_errors, loop_closures=st.loop_closures,
             scans_dropped=dict(st.scans_dropped), gnss_used=st.gnss_used, gnss_rejected=dict(st.gnss_rejected),
             last_gnss="" if decision is None else f"{'used' if decision[1] else 'rejected'}: {decision[2]}",
+            gnss_aligned=est.T_ENU_L() is not None,
             degenerate=bool(last and last.degenerate), min_eigenvalue=last.min_eigenvalue if last else 0.0,
             condition_number=last.condition_number if last else 0.0, last_reason=last.reason if last else "",
             processing_ms=1e3 * st.processing_s / max(st.scans, 1), queue_depth=self.queue.qsize(),
