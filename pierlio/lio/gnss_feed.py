@@ -44,7 +44,7 @@ class GnssFeed:
         self._params, self._stats = params, stats
         self._waiting: deque[GnssFix] = deque()
         self.decisions: list[tuple[GnssFix, bool, str]] = []  # every fix offered to the smoother, in order
-        self.states: list[int] = []  # the state each decision's fix was offered at
+        self._states: list[int] = []  # the state each decision's fix was offered at
         self._outliers_seen = 0
 
     def add(self, fix: GnssFix) -> None:
@@ -106,12 +106,12 @@ class GnssFeed:
             if fix.stamp_ns in dropped or fix.stamp_ns in held:
                 reason = ALIGNMENT_OUTLIER if fix.stamp_ns in dropped else NEVER_ALIGNED
                 self._relabel(i, reason)
-                changed.append((self.states[i], reason))
+                changed.append((self._states[i], reason))
         return changed
 
     def _decide(self, fix: GnssFix, k: int, used: bool, why: str) -> None:
         self.decisions.append((fix, used, why))
-        self.states.append(k)
+        self._states.append(k)
 
     def _relabel(self, i: int, reason: str) -> None:
         fix, used, _ = self.decisions[i]

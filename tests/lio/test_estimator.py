@@ -140,14 +140,14 @@ def test_gnss_under_the_deck_rejects_corrupted_fixes_and_does_no_harm(wavy_pier:
     assert e_on.rmse_m <= e_off.rmse_m + 0.01, (e_on, e_off)
 
 
-def test_fixes_after_the_last_state_are_decided_on_at_the_end(wavy_pier: Path) -> None:
-    # A fix waits for the state nearer to it to be solved; at the end no later state comes.
+def _fed_the_first(bag: Path, seconds: int) -> tuple[Estimator, GnssFix | None]:
+    """An estimator (GNSS on) fed the bag's first ``seconds``, not finished; and the last fix it was given."""
     last_fix: GnssFix | None = None
-    with open_recording(wavy_pier) as rec:
+    with open_recording(bag) as rec:
         estimator, t0_ns = Estimator(EstimatorConfig(use_gnss=True), extrinsics_from_recording(rec)), None
         for item in rec.measurements({"scan", "imu", "gnss"}):
             t0_ns = item.log_ns if t0_ns is None else t0_ns
-            if item.log_ns > t0_ns + 12 * SECOND:  # the first 12 s: open water, RTK
+            if item.log_ns > t0_ns + seconds * SECOND:
                 break
             if isinstance(item.record, ImuSample):
                 estimator.add_imu(item.record)
@@ -156,6 +156,12 @@ def test_fixes_after_the_last_state_are_decided_on_at_the_end(wavy_pier: Path) -
             elif isinstance(item.record, GnssFix):
                 estimator.add_gnss(item.record)
                 last_fix = item.record
+    return estimator, last_fix
+
+
+def test_fixes_after_the_last_state_are_decided_on_at_the_end(wavy_pier: Path) -> None:
+    # A fix waits for the state nearer to it to be solved; at the end no later state comes.
+    estimator, last_fix = _fed_the_first(wavy_pier, 12)  # open water, RTK
     assert last_fix is not None and estimator.initialized
     t_last_scan = int(estimator.records[-1].t_s * 1e9)
     near = dataclasses.replace(last_fix, stamp_ns=t_last_scan + 10_000_000)  # after the last state
@@ -416,19 +422,8 @@ def test_fixes_held_for_an_alignment_that_never_came_are_not_counted_as_used(wav
     of them into the graph. Before, they were reported as used: 'GPS used' on a run that never used it."""
     from pierlio.lio.gnss_feed import NEVER_ALIGNED
 
-    with open_recording(wavy_pier) as rec:
-        estimator, t0_ns = Estimator(EstimatorConfig(use_gnss=True), extrinsics_from_recording(rec)), None
-        for item in rec.measurements({"scan", "imu", "gnss"}):
-            t0_ns = item.log_ns if t0_ns is None else t0_ns
-            if item.log_ns > t0_ns + 7 * SECOND:
-                break
-            if isinstance(item.record, ImuSample):
-                estimator.add_imu(item.record)
-            elif isinstance(item.record, PointCloud):
-                estimator.add_scan(item.record)
-            elif isinstance(item.record, GnssFix):
-                estimator.add_gnss(item.record)
-        estimator.finish()
+    estimator, _ = _fed_the_first(wavy_pier, 7)
+    estimator.finish()
     held = [fix for fix, used, why in estimator.gnss_decisions if why == NEVER_ALIGNED]
     assert estimator.initialized and estimator.T_ENU_L() is None
     assert len(held) >= 5  # RTK at 1 Hz in open water after the initialization
