@@ -76,28 +76,41 @@ class Estimator:
 
     # ---- input -------------------------------------------------------------------------------------------
 
+    # Each entry point books its own time to ``stats.processing_s``: the IMU's buffering at 200 Hz is part
+    # of the estimator's work (about 2 % of it), not only the scans it releases.
+
     def add_imu(self, sample: ImuSample) -> None:
+        tic = time.perf_counter()
         self.imu.append(sample)
         if sample.quat_wxyz is not None:
             self._priors.add_ahrs(sample.stamp_ns, sample.quat_wxyz)
         self._process_ready()
+        self.stats.processing_s += time.perf_counter() - tic
 
     def add_gnss(self, fix: GnssFix) -> None:
+        tic = time.perf_counter()
         if self.config.use_gnss:
             self._gnss.add(fix)
+        self.stats.processing_s += time.perf_counter() - tic
 
     def add_scan(self, cloud: PointCloud) -> None:
+        tic = time.perf_counter()
         if len(cloud) == 0:
             self.stats.scans_dropped["empty"] += 1
-            return
-        if self._pending and reference_time_ns(cloud) <= reference_time_ns(self._pending[-1]):
+        elif self._pending and reference_time_ns(cloud) <= reference_time_ns(self._pending[-1]):
             self.stats.scans_dropped["time went backwards"] += 1
-            return
-        self._pending.append(cloud)
-        self._process_ready()
+        else:
+            self._pending.append(cloud)
+            self._process_ready()
+        self.stats.processing_s += time.perf_counter() - tic
 
     def finish(self) -> None:
         """Process what is still waiting for IMU samples (the end of a recording)."""
+        tic = time.perf_counter()
+        self._finish()
+        self.stats.processing_s += time.perf_counter() - tic
+
+    def _finish(self) -> None:
         while self._pending:
             self._process(self._pending.popleft())
         if self._smoother is not None and self._gnss.waiting:
@@ -191,6 +204,8 @@ class Estimator:
     # ---- processing --------------------------------------------------------------------------------------
 
     def _process_ready(self) -> None:
+        if not self._pending:  # the usual case at 200 Hz: a scan waits for the IMU a tenth of the time
+            return
         last = self.imu.last_ns
         while self._pending and last is not None and reference_time_ns(self._pending[0]) <= last:
             self._process(self._pending.popleft())
@@ -212,7 +227,6 @@ class Estimator:
             self.stats.scans_dropped[type(err).__name__ + ": " + str(err)[:80]] += 1
         if initializing:
             self._stage("initialization", tic)  # on a short bag a visible share: the window is registered twice
-        self.stats.processing_s += time.perf_counter() - tic
 
     def _initialize(self, cloud: PointCloud) -> None:
         if self.imu.last_ns is None or self.imu.first_ns is None or int(cloud.time_ns.min()) < self.imu.first_ns:

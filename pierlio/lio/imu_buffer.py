@@ -85,6 +85,7 @@ class ImuBuffer:
         self._f = np.zeros((capacity, 3))
         self._start = 0
         self._end = 0
+        self._last_ns: int | None = None  # the newest stamp as a Python int: read on every sample
         self.stats = ImuBufferStats()
 
     def __len__(self) -> int:
@@ -101,7 +102,7 @@ class ImuBuffer:
 
     @property
     def last_ns(self) -> int | None:
-        return int(self._t[self._end - 1]) if len(self) else None
+        return self._last_ns
 
     def append(self, sample: ImuSample) -> bool:
         """Add one sample; False when it was dropped (duplicate, out of order or not finite)."""
@@ -113,10 +114,14 @@ class ImuBuffer:
 
     def append_values(self, stamp_ns: int, gyro_rad_s: Sequence[float], accel_m_s2: Sequence[float]) -> bool:
         """Add one reading given as plain values (the same rules as ``append``)."""
-        if not all(math.isfinite(v) for v in (*gyro_rad_s, *accel_m_s2)):
+        # One sum first (a NaN or an infinity anywhere makes it non-finite); the values one by one only then,
+        # as six finite values can also overflow their sum.
+        if not math.isfinite(sum(gyro_rad_s) + sum(accel_m_s2)) and not all(
+            math.isfinite(v) for v in (*gyro_rad_s, *accel_m_s2)
+        ):
             self.stats.non_finite += 1
             return False
-        last = self.last_ns
+        last = self._last_ns
         if last is not None and stamp_ns <= last:
             if stamp_ns == last:
                 self.stats.duplicates += 1
@@ -130,6 +135,7 @@ class ImuBuffer:
         self._w[i] = gyro_rad_s
         self._f[i] = accel_m_s2
         self._end += 1
+        self._last_ns = int(stamp_ns)
         self.stats.accepted += 1
         if last is not None:
             self._check_gap(last, stamp_ns)

@@ -38,6 +38,20 @@ def test_duplicates_out_of_order_and_nan_are_dropped_and_counted() -> None:
     assert np.all(np.isfinite(span.gyro_rad_s)) and np.all(np.isfinite(span.accel_m_s2))
 
 
+def test_finite_readings_whose_sum_overflows_are_kept_and_last_ns_follows_the_kept() -> None:
+    # The finiteness check sums the six values first; a sum that overflows must not drop finite readings.
+    buf = ImuBuffer(period_ns=PERIOD)
+    assert buf.last_ns is None
+    big = ImuSample(T0, (1e308, 1e308, 0.0), (1e308, 0.0, 9.81))
+    assert buf.append(big) and buf.stats.non_finite == 0
+    assert not buf.append(ImuSample(T0 + PERIOD, (1e308, -math.inf, 0.0), (0.0, 0.0, 9.81)))
+    assert buf.stats.non_finite == 1 and buf.last_ns == T0
+    assert not buf.append(_sample(0)) and buf.last_ns == T0  # a duplicate stamp leaves it
+    assert buf.append(_sample(1)) and buf.last_ns == T0 + PERIOD
+    buf.trim_before(T0 + 10 * PERIOD)  # keeps the anchor: the newest sample stays
+    assert len(buf) == 1 and buf.last_ns == T0 + PERIOD
+
+
 def test_between_covers_the_span_with_one_sample_either_side() -> None:
     buf = ImuBuffer(period_ns=PERIOD)
     buf.extend(_sample(k) for k in range(100))
