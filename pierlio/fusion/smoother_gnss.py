@@ -125,10 +125,16 @@ class GnssSmoothing(GraphCore):
         added GNSS factors, the alignment or a loop closure (read-only)."""
         if not self._enu_committed:
             return None
-        if self._enu_cov is None:
-            self._enu_cov = np.asarray(self._isam.marginalCovariance(E), dtype=np.float64)
-            self._enu_cov.flags.writeable = False
-        return self._enu_cov
+        if self._enu_cov is not None:
+            return self._enu_cov
+        return self._keep_enu_cov(self._isam.marginalCovariance(E))
+
+    def _keep_enu_cov(self, cov: FloatArray) -> FloatArray:
+        """T_ENU_L's marginal as a read-only copy, kept until GNSS or a correction changes it."""
+        frozen = np.array(cov, dtype=np.float64)
+        frozen.flags.writeable = False
+        self._enu_cov = frozen
+        return frozen
 
     def screening_covariances(self, k: int) -> tuple[FloatArray, FloatArray] | None:
         """(X(k)'s, T_ENU_L's) 6x6 marginal covariances once aligned (None before): what a fix at keyframe
@@ -140,9 +146,7 @@ class GnssSmoothing(GraphCore):
         self._require_committed(k)
         if self._enu_cov is None:
             joint = self._joint([X(k), V(k), E])
-            self._enu_cov = joint[9:, 9:].copy()
-            self._enu_cov.flags.writeable = False
-            return joint[:6, :6], self._enu_cov
+            return joint[:6, :6], self._keep_enu_cov(joint[9:, 9:])
         return np.asarray(self._isam.marginalCovariance(X(k)), dtype=np.float64), self._enu_cov
 
     @property
