@@ -70,8 +70,8 @@ class Estimator(EstimatorReadout):
         self._chain = ScanChain()
         self._loops = LoopCloser(config.loops, config.keyframes, config.frontend)
         self._last_keyframe: tuple[int, FloatArray] | None = None
-        self._finished: list[tuple[int, FloatArray]] = []  # states of smoothers retired by a recovery
-        self._frontend_poses: list[tuple[int, FloatArray]] = []  # (scan time, the pose the front end carried)
+        self._finished = []  # typed and described in EstimatorReadout
+        self._frontend_poses = []
         self._priors = StatePriors(config, extrinsics.T_B_imu[:3, :3], self.stats)
         self._state_records: dict[int, ScanRecord] = {}  # each state's own record, for its GNSS counts
 
@@ -133,7 +133,7 @@ class Estimator(EstimatorReadout):
     # ---- processing --------------------------------------------------------------------------------------
 
     def _process_ready(self) -> None:
-        if not self._pending:  # the usual case at 200 Hz: a scan waits for the IMU a tenth of the time
+        if not self._pending:  # most IMU samples find no scan waiting for them: skip the lookups
             return
         last = self.imu.last_ns
         while self._pending and last is not None and reference_time_ns(self._pending[0]) <= last:
