@@ -20,14 +20,16 @@ from dataclasses import dataclass
 import numpy as np
 from kiss_icp.mapping import VoxelHashMap
 from kiss_icp.registration import Registration
-from scipy.spatial import cKDTree
 
 from pierlio.lio import so3
 from pierlio.lio.config import KeyframeParams, LoopParams
+from pierlio.lio.neighbours import GridIndex
 from pierlio.lio.registration import FrontendParams
 from pierlio.lio.voxel_grid import voxel_down_sample
 
 FloatArray = np.ndarray
+
+_INLIER_M = 0.3  # a registered point this near a submap point lands on it
 
 
 @dataclass(frozen=True)
@@ -96,7 +98,7 @@ class LoopCloser:
         correction = so3.inverse(T_L_B) @ T
         if float(np.linalg.norm(correction[:3, 3])) > p.max_correction_m:
             return None
-        distance, _ = cKDTree(submap).query(_apply(T, source), distance_upper_bound=0.3)
+        distance, _ = GridIndex(submap, _INLIER_M).query(_apply(T, source), 1, _INLIER_M)
         if float(np.mean(np.isfinite(distance))) < p.min_inlier_share:
             return None
         T_i_k = so3.inverse(poses[candidate.k]) @ T
