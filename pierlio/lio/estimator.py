@@ -33,7 +33,7 @@ from pierlio.lio.config import EstimatorConfig
 from pierlio.lio.deskew import ClampedMotion, crop, deskew, reference_time_ns
 from pierlio.lio.estimator_readout import EstimatorReadout
 from pierlio.lio.estimator_types import INIT_REASON, EstimatorStats, Extrinsics, ScanRecord
-from pierlio.lio.gnss_feed import GnssFeed
+from pierlio.lio.gnss_feed import GNSS_BATCH_FAILED, GnssFeed
 from pierlio.lio.imu_buffer import ImuBuffer
 from pierlio.lio.initialization import Initializer, InitResult
 from pierlio.lio.loop_closure import LoopCloser
@@ -177,6 +177,26 @@ class Estimator(EstimatorReadout):
             self.stats.init_failure = self._init.last_failure
             self._frontend.local_map.clear()
             raise
+        self._offer_window_fixes(self._init.result)
+
+    def _offer_window_fixes(self, result: InitResult) -> None:
+        """The fixes that came during the initialization window, each at the window's state nearest it.
+        Offered at its last state (as the first tracked state offers what waits), those were refused for
+        their time offset: the first 2 s went without GNSS, the window where LiDAR and IMU alone put it."""
+        assert self._smoother is not None
+        if not self._gnss.waiting:
+            return
+        offered = len(self.gnss_decisions)
+        counts = self._gnss.offer_along(self._smoother, [scan.stamp_ns for scan in result.scans])
+        try:
+            if len(self.gnss_decisions) > offered:
+                self._update(self._smoother, gnss_offered=offered)
+        except PierlioError as err:  # the fixes went down with the batch (relabelled by _update); tracking goes on
+            self.stats.scans_dropped["the initialization window's GNSS fixes: " + str(err)[:80]] += 1
+            counts = [(i, 0, used + rejected, f"{why};{GNSS_BATCH_FAILED}:{used}" if used else why)
+                      for i, used, rejected, why in counts]  # fmt: skip
+        for i, used, rejected, why in counts:
+            self._state_records[i].count_gnss(used, rejected, why)
 
     def _start_smoother(self, result: InitResult) -> None:
         smoother = Smoother(self.config.fusion, self.ex.p_B_antenna)

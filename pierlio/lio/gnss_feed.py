@@ -9,6 +9,7 @@ its smoother ended (the boat never travelled far enough with good fixes to align
 from __future__ import annotations
 
 from collections import Counter, deque
+from itertools import pairwise
 from typing import Protocol
 
 import numpy as np
@@ -80,6 +81,13 @@ class GnssFeed:
         self._stats.gnss_used += used
         self._stats.gnss_rejected.update(reasons)
         return used, rejected, ";".join(f"{why}:{n}" for why, n in reasons.items())
+
+    def offer_along(self, smoother: GnssGraph, stamps_ns: list[int]) -> list[tuple[int, int, int, str]]:
+        """Offer the waiting fixes to states 0, 1, ... at ``stamps_ns`` (all solved), each to the state nearest
+        it; those nearer the last state wait for the next state's batch, as at every state. Per state offered
+        at: (state, used, rejected, reasons)."""
+        mids = [(a + b) // 2 for a, b in pairwise(stamps_ns)]
+        return [(i, *self.offer(smoother, until_ns, i)) for i, until_ns in enumerate(mids)]
 
     def unuse(self, offered: int) -> None:
         """The fixes offered since decision ``offered`` went down with their failed batch: say so, in the

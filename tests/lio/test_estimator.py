@@ -381,6 +381,27 @@ def test_the_pose_published_at_each_scan_is_nearly_as_good_as_the_smoothed_one(w
     assert live <= final + 0.02, (live, final)
 
 
+def test_fixes_during_the_initialization_window_go_to_its_states(wavy_pier: Path) -> None:
+    """The fixes that arrive while the first seconds are registered wait for the smoother; it starts with a
+    state per window scan, and each fix goes to the one nearest it. Offered at the window's last state, as
+    a tracked state offers what waits, all but the last few were refused for their time offset."""
+    from pierlio.fusion.gnss import TIME_OFFSET
+    from pierlio.lio.estimator_types import INIT_REASON
+
+    estimator, _ = _fed_the_first(wavy_pier, 12)  # open water, RTK
+    estimator.finish()
+    window = [r.t_s for r in estimator.records if r.reason == INIT_REASON]
+    assert estimator.initialized and len(window) >= 10
+    decided = estimator.gnss_decisions
+    inside = [(used, why) for fix, used, why in decided if window[0] <= fix.stamp_ns / 1e9 <= window[-1]]
+    assert len(inside) >= 5  # ~2 s of the scenario's 5 Hz receiver
+    assert not [why for _, why in inside if why == TIME_OFFSET], inside
+    assert sum(used for used, _ in inside) >= 0.8 * len(inside)
+    # keyframes.csv (the state records) says the same as the decisions
+    assert sum(r.gnss_used for r in estimator.records) == estimator.stats.gnss_used
+    assert sum(r.gnss_used + r.gnss_rejected for r in estimator.records) == len(estimator.gnss_decisions)
+
+
 def test_fixes_lost_with_a_failed_smoother_update_are_not_counted_as_used(
     wavy_pier: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
