@@ -159,9 +159,15 @@ class GnssParams(StrictModel):
     align_baseline_m: float = Field(3.0, gt=0.0)
     # The fit's outlier check allows the odometry this much drift over the buffered stretch.
     align_slack_m: float = Field(0.1, ge=0.0)
-    # T_ENU_L's prior: both frames are gravity aligned, so roll/pitch near 0; yaw and translation are left to
-    # the fixes (the weak sigmas only keep the system determinate).
-    enu_roll_pitch_sigma_rad: float = Field(0.01, gt=0.0, le=1.0)
+    # T_ENU_L's prior. Yaw and translation are left to the fixes (the weak sigmas only keep the system
+    # determinate). Roll and pitch are all but zero: L's z is gravity by construction (the IMU factors' gravity
+    # is fixed in L), and ENU's up is the ellipsoid normal, off the plumb line by arc seconds (the deflection
+    # of the vertical, at most ~1e-4 rad). At 0.01 rad the 3-4 m of open water before the pier let the fixes'
+    # correlated vertical errors tilt T_ENU_L, and the ENU error under the deck grew with the distance; at
+    # 0.001, on 26 bags with GNSS (the 20 evaluation bags and six under-pier variants), the ENU error was
+    # lower on 15, within 3 mm on 10 and 8 mm higher on one (0.048 -> 0.020, 0.089 -> 0.039, 0.110 -> 0.063 m
+    # under the deck), the first-pose ATE lower on 5, within 3 mm on 17 and up to 9 mm higher on 4.
+    enu_roll_pitch_sigma_rad: float = Field(0.001, gt=0.0, le=1.0)
     enu_yaw_sigma_rad: float = Field(3.0, gt=0.0)
     enu_position_sigma_m: float = Field(100.0, gt=0.0)
     datum: DatumConfig | None = None  # None: the first usable fix

@@ -59,8 +59,9 @@ def test_rtk_fixes_align_T_ENU_L(run: Run, with_rtk: Result, without: Result) ->
     # Measured 0.14 deg and 1-2 cm; the yaw is limited by how well the LiDAR ties heading to track.
     assert abs(_yaw_error_deg(run, T)) < 1.0
     np.testing.assert_allclose(T[:3, 3], run.T_W_L[:3, 3], atol=0.05)
-    # roll/pitch stay ~0 (measured 0.53 deg since the disturbance observer makes the boat roll more)
-    assert abs(math.degrees(math.atan2(math.hypot(T[2, 0], T[2, 1]), T[2, 2]))) < 0.75
+    # Both frames are gravity aligned: the fixes' vertical errors must not tilt one against the other
+    # (measured 0.005 deg; 0.21 with the roll/pitch prior at 0.01 rad, and 0.53 before that).
+    assert abs(math.degrees(math.atan2(math.hypot(T[2, 0], T[2, 1]), T[2, 2]))) < 0.05
     enu = with_rtk.position_error_ENU_m(run)
     assert np.sqrt(np.mean(enu**2)) < 0.03 and enu.max() < 0.06  # measured 0.010 and 0.017 m
     # The fixes also straighten the trajectory in L (measured 0.040 against 0.069 m RMS).
