@@ -402,6 +402,47 @@ def test_fixes_during_the_initialization_window_go_to_its_states(wavy_pier: Path
     assert sum(r.gnss_used + r.gnss_rejected for r in estimator.records) == len(estimator.gnss_decisions)
 
 
+def test_window_fixes_lost_with_a_failed_update_are_not_counted_as_used(
+    wavy_pier: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The batch that takes the initialization window's fixes fails (a NaN prior poisons it): those fixes are
+    reported as dropped, in the decisions, the summary's counts and the window states' records, and the
+    run goes on to use the fixes after it."""
+    import gtsam
+    from gtsam.symbol_shorthand import V
+
+    from pierlio.fusion.smoother import Smoother
+    from pierlio.lio.estimator_types import INIT_REASON
+    from pierlio.lio.gnss_feed import GNSS_BATCH_FAILED
+
+    update = Smoother.update
+    calls: list[int] = []
+
+    def poison_second(self: Smoother) -> None:
+        # Fault injection through the pending batch (private state: no public way to fail it). The first
+        # update starts the smoother from the window; the second carries the window's fixes.
+        calls.append(1)
+        if len(calls) == 2 and self._book.last_k is not None:
+            noise = gtsam.noiseModel.Isotropic.Sigma(3, 0.1)
+            self._new_factors.add(gtsam.PriorFactorVector(V(self._book.last_k), np.full(3, np.nan), noise))
+        update(self)
+
+    monkeypatch.setattr(Smoother, "update", poison_second)
+    estimator, _ = _fed_the_first(wavy_pier, 25)
+    estimator.finish()
+    window = [r for r in estimator.records if r.reason == INIT_REASON]
+    lost = [fix for fix, used, why in estimator.gnss_decisions if why == GNSS_BATCH_FAILED]
+    assert estimator.stats.smoother_errors >= 1 and len(lost) >= 5, estimator.stats
+    offset_s = EstimatorConfig().fusion.gnss.max_time_offset_s  # a fix this far before the first state goes to it
+    assert all(window[0].t_s - offset_s <= fix.stamp_ns / 1e9 <= window[-1].t_s for fix in lost), (
+        [fix.stamp_ns / 1e9 for fix in lost], window[0].t_s, window[-1].t_s)
+    assert sum(f"{GNSS_BATCH_FAILED}:" in r.gnss_reasons for r in window) >= 1
+    assert estimator.stats.gnss_used == sum(used for _, used, _ in estimator.gnss_decisions) > 0  # later fixes
+    assert estimator.stats.gnss_rejected[GNSS_BATCH_FAILED] == len(lost)
+    assert sum(r.gnss_used for r in estimator.records) == estimator.stats.gnss_used
+    assert sum(r.gnss_used + r.gnss_rejected for r in estimator.records) == len(estimator.gnss_decisions)
+
+
 def test_fixes_lost_with_a_failed_smoother_update_are_not_counted_as_used(
     wavy_pier: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
