@@ -435,7 +435,10 @@ def test_window_fixes_lost_with_a_failed_update_are_not_counted_as_used(
     assert estimator.stats.smoother_errors >= 1 and len(lost) >= 5, estimator.stats
     offset_s = EstimatorConfig().fusion.gnss.max_time_offset_s  # a fix this far before the first state goes to it
     assert all(window[0].t_s - offset_s <= fix.stamp_ns / 1e9 <= window[-1].t_s for fix in lost), (
-        [fix.stamp_ns / 1e9 for fix in lost], window[0].t_s, window[-1].t_s)
+        [fix.stamp_ns / 1e9 for fix in lost],
+        window[0].t_s,
+        window[-1].t_s,
+    )
     assert sum(f"{GNSS_BATCH_FAILED}:" in r.gnss_reasons for r in window) >= 1
     assert estimator.stats.gnss_used == sum(used for _, used, _ in estimator.gnss_decisions) > 0  # later fixes
     assert estimator.stats.gnss_rejected[GNSS_BATCH_FAILED] == len(lost)
