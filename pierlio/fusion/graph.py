@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 from gtsam.symbol_shorthand import B, V, X
 
-from pierlio.fusion.errors import FusionError
+from pierlio.fusion.errors import FusionError, describe_gtsam_error
 from pierlio.fusion.gating import joint_covariance
 from pierlio.fusion.noise import FloatArray, check_vector
 from pierlio.fusion.params import FusionParams
@@ -64,6 +64,9 @@ class GraphCore:
         # Joint marginal covariances read since the last update, by their keys in order: a fix's screening
         # and its gate read the same one.
         self._joints: dict[tuple[int, ...], FloatArray] = {}
+        # Every variable from one full back-substitution, read instead of iSAM2's own until the next update
+        # (``solve_fully``).
+        self._full: gtsam.Values | None = None
 
     def add_factor(self, factor: gtsam.NonlinearFactor, new_values: gtsam.Values | None = None) -> None:
         """Any other factor (an AHRS attitude prior, a zero-velocity update...) with the values it introduces;
@@ -118,15 +121,33 @@ class GraphCore:
         self._new_values.insert(V(k), np.asarray(vel, dtype=np.float64))
         self._new_values.insert(B(k), bias)
 
+    def solve_fully(self) -> None:
+        """Read every variable from one full back-substitution until the next ``update``. iSAM2's own stops
+        below a clique whose solution changed by less than ``wildfire_threshold``, so an old state's estimate
+        can lag behind by up to about that much. The live estimator only needs the latest state, which is
+        always solved. A read-out of the whole trajectory needs them all (the end of a run). Costs one
+        pass over the Bayes tree. Variables still pending read as their initial guesses, as before. (GTSAM's
+        call also refreshes iSAM2's own solution; the reads here do not rely on that.)"""
+        try:
+            full = self._isam.calculateBestEstimate()
+        except (RuntimeError, ValueError) as err:
+            raise FusionError(f"the full back-substitution failed: {describe_gtsam_error(err)}") from err
+        self._full = full
+        self._states.clear()
+
     # A variable's value: its initial guess while pending, else iSAM2's estimate of it alone (asking for the
-    # whole estimate would cost O(keyframes) per call).
+    # whole estimate would cost O(keyframes) per call), or the full solve's after ``solve_fully``.
 
     def _value_pose(self, key: int) -> gtsam.Pose3:
-        return self._new_values.atPose3(key) if self._new_values.exists(key) else self._isam.calculateEstimatePose3(key)
+        if self._new_values.exists(key):
+            return self._new_values.atPose3(key)
+        return self._full.atPose3(key) if self._full is not None else self._isam.calculateEstimatePose3(key)
 
     def _value_vector(self, key: int) -> FloatArray:
-        pending = self._new_values.exists(key)
-        v = self._new_values.atVector(key) if pending else self._isam.calculateEstimateVector(key)
+        if self._new_values.exists(key):
+            v = self._new_values.atVector(key)
+        else:
+            v = self._full.atVector(key) if self._full is not None else self._isam.calculateEstimateVector(key)
         return np.asarray(v, dtype=np.float64)
 
     def pose_value(self, key: int) -> gtsam.Pose3:
@@ -137,18 +158,21 @@ class GraphCore:
         """A scalar variable's value (e.g. a water level added through ``add_factor``)."""
         if self._new_values.exists(key):
             return float(self._new_values.atDouble(key))
-        return float(self._isam.calculateEstimateDouble(key))
+        return float(self._full.atDouble(key) if self._full is not None else self._isam.calculateEstimateDouble(key))
 
     def _value_bias(self, key: int) -> gtsam.imuBias.ConstantBias:
-        pending = self._new_values.exists(key)
-        return self._new_values.atConstantBias(key) if pending else self._isam.calculateEstimateConstantBias(key)
+        if self._new_values.exists(key):
+            return self._new_values.atConstantBias(key)
+        if self._full is not None:
+            return self._full.atConstantBias(key)
+        return self._isam.calculateEstimateConstantBias(key)
 
     def _current(self, keys: list[int]) -> gtsam.Values:
         """The current estimate of a few committed variables (poses are x and e keys, the rest vectors)."""
         values = gtsam.Values()
         for key in keys:
             if chr(gtsam.Symbol(key).chr()) in "xe":
-                values.insert(key, self._isam.calculateEstimatePose3(key))
+                values.insert(key, self._value_pose(key))
             else:
-                values.insert(key, self._isam.calculateEstimateVector(key))
+                values.insert(key, self._value_vector(key))
         return values

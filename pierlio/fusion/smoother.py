@@ -138,6 +138,7 @@ class Smoother(GnssSmoothing):
             return
         self._states.clear()
         self._joints.clear()
+        self._full = None
         try:
             self._isam.update(self._new_factors, self._new_values)
             if self._correction:
@@ -183,6 +184,7 @@ class Smoother(GnssSmoothing):
         self._enu_cov = None
         self._isam = self._new_isam()
         self._joints.clear()
+        self._full = None
         if theta is not None:
             try:
                 self._isam.update(self._graph, theta)

@@ -129,6 +129,15 @@ class Estimator(EstimatorReadout):
                 self.stats.scans_dropped["the last GNSS fixes: " + str(err)[:80]] += 1
         if self._smoother is not None:
             self._settle_gnss(self._smoother, final=True)
+            self._solve_fully(self._smoother)
+
+    def _solve_fully(self, smoother: Smoother) -> None:
+        """Every state exactly solved for the read-out (fusion.graph.GraphCore.solve_fully); if that fails,
+        the read-out is iSAM2's own estimate, as during the run, and the failure is counted."""
+        try:
+            smoother.solve_fully()
+        except PierlioError:
+            self.stats.smoother_errors += 1
 
     # ---- processing --------------------------------------------------------------------------------------
 
@@ -376,6 +385,7 @@ class Estimator(EstimatorReadout):
         # under the loose initial velocity prior, with the last bias. No re-initialization window is needed.
         self.stats.recoveries += 1
         self._settle_gnss(smoother, final=True)
+        self._solve_fully(smoother)
         keys, poses = self._keyed_poses()
         self._finished += [(smoother.state(key).t_ns, pose) for key, pose in zip(keys, poses, strict=True)]
         self._finished += self._chain.retire(self._state_pose)

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from pierlio.drivers.types import FixQuality, GnssFix
 from pierlio.fusion.errors import FusionError
-from pierlio.fusion.params import FusionParams, LoopParams, RobustKernel
+from pierlio.fusion.params import FusionParams, LoopParams, RobustKernel, SmootherParams
 from pierlio.fusion.preintegration import ImuBias, ImuPreintegrator
 from pierlio.fusion.smoother import Smoother
 from tests.fusion.synthetic import Result, Run, estimate, make_run
@@ -193,6 +193,41 @@ def test_a_state_read_twice_is_the_same_until_the_next_update_changes_it(run: Ru
     sm.update()
     after = sm.state(9)
     assert after is not first and after.T_L_B[0, 3] - first.T_L_B[0, 3] > 0.4
+
+
+def _chain(run: Run, wildfire: float, n: int) -> tuple[Smoother, ImuPreintegrator]:
+    """n keyframes added and solved one at a time, as the estimator does, at a wildfire threshold."""
+    params = FusionParams(smoother=SmootherParams(wildfire_threshold=wildfire))
+    sm, pre = Smoother(params), ImuPreintegrator(params.imu, run.imu_spec.T_B_I)
+    sm.initialize(0, int(run.keyframe_ns[0]), run.T_L_B(int(run.keyframe_ns[0])), run.v_L(int(run.keyframe_ns[0])))
+    sm.update()
+    for k in range(1, n):
+        _add(sm, pre, run, k)
+        sm.update()
+    return sm, pre
+
+
+def test_a_full_solve_brings_the_states_the_wildfire_left_behind_to_the_exact_estimate(run: Run) -> None:
+    n = 40
+    exact, _ = _chain(run, 0.0, n)  # every update back-substitutes the whole tree
+    lagging, pre = _chain(run, 0.05, n)  # stops below cliques that changed by less than 5 cm
+    for sm in (exact, lagging):  # a 3 cm pull on the last state moves every state by less than that
+        T = sm.state(n - 1).T_L_B.copy()
+        T[:3, 3] += [0.03, 0.0, 0.0]
+        sm.add_factor(gtsam.PriorFactorPose3(X(n - 1), gtsam.Pose3(T), Isotropic.Sigma(6, 1e-2)))
+        sm.update()
+
+    def apart_m() -> float:
+        return max(float(np.linalg.norm(lagging.state(k).T_L_B[:3, 3] - exact.state(k).T_L_B[:3, 3])) for k in range(n))
+
+    assert apart_m() > 0.01  # measured 0.027 m: older states kept their estimates from before the pull
+    lagging.solve_fully()
+    exact.solve_fully()
+    assert apart_m() < 1e-4  # measured 3e-6 m
+    # The next update reads iSAM2 again: a new state is there, and solved.
+    _add(lagging, pre, run, n)
+    lagging.update()
+    assert lagging.latest == n and np.all(np.isfinite(lagging.state(n).T_L_B))
 
 
 def test_misuse_is_refused_with_a_message(run: Run) -> None:
