@@ -123,9 +123,9 @@ class GraphCore:
 
     def solve_fully(self) -> None:
         """Read every variable from one full back-substitution until the next ``update``. iSAM2's own stops
-        below a clique whose solution changed by less than ``wildfire_threshold``, so an old state's estimate
-        can lag behind by up to about that much. The live estimator only needs the latest state, which is
-        always solved. A read-out of the whole trajectory needs them all (the end of a run). Costs one
+        below a clique whose solution changed by less than ``wildfire_threshold``, so an older state's estimate
+        can lag behind, and the lag can build up over updates. The latest state is always solved; a read-out
+        of the whole trajectory (the end of a run) wants every state exact. Costs one
         pass over the Bayes tree. Variables still pending read as their initial guesses, as before. (GTSAM's
         call also refreshes iSAM2's own solution; the reads here do not rely on that.)"""
         try:

@@ -89,20 +89,18 @@ class SmootherParams(StrictModel):
     relinearize_threshold_gyro_bias_rad_s: float = Field(0.001, gt=0.0)
     relinearize_skip: int = Field(1, ge=1)
     # iSAM2's back-substitution stops below a clique whose solution changed by less than this (GTSAM's
-    # default is 0.001). Along a weakly constrained stretch (under the deck, along the pier) each new state
-    # shifts the whole stretch by millimetres. At 0.001 every update then re-solved all of it: on an 80 s
-    # under-pier run (h_up12, loops off) the first read after an update grew from 0.16 to 0.76 ms by 70 s. At
-    # 0.01 it stays at 0.05 ms. The latest state is always solved, and the read-out at the end is a full
-    # solve (GraphCore.solve_fully), so only the online estimates of older states can lag, by under a
-    # centimetre. Measured 2026-12-22, three interleaved runs each: up20 5.60 -> 5.24 ms/scan and h_up12
-    # 5.76 -> 5.34 (every run of 0.01 faster than its pair); a calm 40 s open-sea bag the same. On 26 bags
-    # (the 20 evaluation bags and six held-out under-pier variants):
-    # - GNSS on: ENU error within 3 mm on all 26 (mean 0.0350 -> 0.0351 m); first-pose ATE worse on 2.
-    # - GNSS off, under the pier: within 3 mm on all 17 (first-pose and se3).
-    # - GNSS off, in open water: worse on 3 of 7 (0.096 -> 0.103, 0.125 -> 0.151, 0.048 -> 0.060 m), better
-    #   on 1; mean over all 26 0.0523 -> 0.0540.
-    # At 0.001 the final full solve changes nothing (mean 0.0523 -> 0.0522).
-    wildfire_threshold: float = Field(0.01, ge=0.0)
+    # default). Along a weakly held stretch (under the deck, along the pier) each new state shifts the whole
+    # stretch by millimetres, and every update re-solves all of it. On an 80 s under-pier run (h_up12, loops
+    # off) the first read after an update grew from 0.16 to 0.76 ms by 70 s; at 0.01 it stayed at 0.05 ms.
+    # Three interleaved runs each: up20 5.60 -> 5.24 ms/scan, h_up12 5.76 -> 5.34. Not adopted: the threshold
+    # is one number for every tangent unit (10 mrad of attitude, 0.01 rad/s of gyro bias at 0.01). Below it,
+    # an older state's estimate is not refreshed, and the lag can build up over updates. The run's own
+    # read-out is exact anyway (GraphCore.solve_fully), but what reads older states during the run is not:
+    # loop closure's submap and its relative pose, GNSS gating, a divergence restart. On the synthetic
+    # 40 s run of tests/fusion/test_smoother.py the worst tilt read without the full solve went from 0.06 deg to
+    # 0.15. On 26 simulated bags, GNSS off, in open water it was worse on 3 of 7 (0.125 -> 0.151 m at
+    # worst); the ENU error and the under-pier runs were within 3 mm (2026-12-22).
+    wildfire_threshold: float = Field(0.001, ge=0.0)
     # Check only the variables near the top of the Bayes tree for relinearization (GTSAM's speed option:
     # without it every update scans every variable).
     partial_relinearization_check: bool = True
