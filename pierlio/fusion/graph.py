@@ -125,9 +125,9 @@ class GraphCore:
         """Read every variable from one full back-substitution until the next ``update``. iSAM2's own stops
         below a clique whose solution changed by less than ``wildfire_threshold``, so an older state's estimate
         can lag behind, and the lag can build up over updates. The latest state is always solved; a read-out
-        of the whole trajectory (the end of a run) wants every state exact. Costs one
-        pass over the Bayes tree. Variables still pending read as their initial guesses, as before. (GTSAM's
-        call also refreshes iSAM2's own solution; the reads here do not rely on that.)"""
+        of the whole trajectory (the end of a run) wants every state exact. Costs one pass over the Bayes
+        tree. Variables still pending read as their initial guesses, as before. (GTSAM's call also refreshes
+        iSAM2's own solution; the reads here do not rely on that.)"""
         try:
             full = self._isam.calculateBestEstimate()
         except (RuntimeError, ValueError) as err:
@@ -135,19 +135,20 @@ class GraphCore:
         self._full = full
         self._states.clear()
 
-    # A variable's value: its initial guess while pending, else iSAM2's estimate of it alone (asking for the
-    # whole estimate would cost O(keyframes) per call), or the full solve's after ``solve_fully``.
+    # A variable's value: its initial guess while pending, else the full solve's after ``solve_fully``, else
+    # iSAM2's estimate of it alone (asking for the whole estimate would cost O(keyframes) per call).
+
+    def _held(self, key: int) -> gtsam.Values | None:
+        """The values ``key`` is read from: the pending ones, the full solve, or None (iSAM2's estimate)."""
+        return self._new_values if self._new_values.exists(key) else self._full
 
     def _value_pose(self, key: int) -> gtsam.Pose3:
-        if self._new_values.exists(key):
-            return self._new_values.atPose3(key)
-        return self._full.atPose3(key) if self._full is not None else self._isam.calculateEstimatePose3(key)
+        held = self._held(key)
+        return held.atPose3(key) if held is not None else self._isam.calculateEstimatePose3(key)
 
     def _value_vector(self, key: int) -> FloatArray:
-        if self._new_values.exists(key):
-            v = self._new_values.atVector(key)
-        else:
-            v = self._full.atVector(key) if self._full is not None else self._isam.calculateEstimateVector(key)
+        held = self._held(key)
+        v = held.atVector(key) if held is not None else self._isam.calculateEstimateVector(key)
         return np.asarray(v, dtype=np.float64)
 
     def pose_value(self, key: int) -> gtsam.Pose3:
@@ -156,16 +157,12 @@ class GraphCore:
 
     def scalar(self, key: int) -> float:
         """A scalar variable's value (e.g. a water level added through ``add_factor``)."""
-        if self._new_values.exists(key):
-            return float(self._new_values.atDouble(key))
-        return float(self._full.atDouble(key) if self._full is not None else self._isam.calculateEstimateDouble(key))
+        held = self._held(key)
+        return float(held.atDouble(key) if held is not None else self._isam.calculateEstimateDouble(key))
 
     def _value_bias(self, key: int) -> gtsam.imuBias.ConstantBias:
-        if self._new_values.exists(key):
-            return self._new_values.atConstantBias(key)
-        if self._full is not None:
-            return self._full.atConstantBias(key)
-        return self._isam.calculateEstimateConstantBias(key)
+        held = self._held(key)
+        return held.atConstantBias(key) if held is not None else self._isam.calculateEstimateConstantBias(key)
 
     def _current(self, keys: list[int]) -> gtsam.Values:
         """The current estimate of a few committed variables (poses are x and e keys, the rest vectors)."""
