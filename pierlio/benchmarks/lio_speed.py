@@ -18,7 +18,10 @@ same spell of the machine) and its median and range reported: the two fastest ru
 spells (os_c2's ratio of the fastest moved from 1.03 to 1.30 between two sittings minutes apart).
 
 Ours is also timed over its first and its last ``_EDGE`` tracked scans: a cost that grows with the run's
-length (the smoother's graph is not bounded) shows as their difference.
+length (the smoother's graph is not bounded) shows as their difference. And by its slowest scans (the 99th
+percentile and the worst): the mean hides the scan that closes a loop, whose iSAM2 updates re-eliminate the
+whole loop (a 400 s under-pier run with 74 loops: 7.7 ms/scan on average, 38 at the 99th percentile, 504 at worst).
+Live, such a scan delays the ones queued behind it (the node's queue keeps them; none is dropped).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import statistics
 import sys
 from pathlib import Path
 
+import numpy as np
 from rich.console import Console
 from rich.table import Table
 
@@ -48,6 +52,13 @@ def _edge_ms(processing_ms: list[float]) -> tuple[float, float]:
         return float("nan"), float("nan")
     head, tail = processing_ms[:_EDGE], processing_ms[-_EDGE:]
     return sum(head) / len(head), sum(tail) / len(tail)
+
+
+def tail_ms(processing_ms: list[float]) -> tuple[float, float]:
+    """(99th percentile, worst) of the per-scan times (nan when there are none)."""
+    if not processing_ms:
+        return float("nan"), float("nan")
+    return float(np.percentile(processing_ms, 99)), max(processing_ms)
 
 
 def _stage_table(rows: list[tuple[str, int, dict[str, float]]]) -> Table:
@@ -129,6 +140,7 @@ def main(bags: list[Path], config: EstimatorConfig, repeat: int = 3) -> None:
         "ratio of fastest",
         "ratio per pair: median (range)",
         f"ours first/last {_EDGE} ms",
+        "ours p99 / worst scan ms",
         "ours x real time",
         "kiss x real time",
         "ours ATE m",
@@ -146,15 +158,17 @@ def main(bags: list[Path], config: EstimatorConfig, repeat: int = 3) -> None:
         ours_ms, kiss_ms = _ms_per_scan(ours), _ms_per_scan(peer)
         e_ours = ate(ours.stamps_ns, ours.T_L_B, ours.truth_stamps_ns, ours.truth_T).rmse_m
         e_kiss = ate(peer.stamps_ns, peer.T_L_B, peer.truth_stamps_ns, peer.truth_T).rmse_m
-        first_ms, last_ms = _edge_ms([r.processing_ms for r in ours.records if r.reason != INIT_REASON])
+        tracked = [r.processing_ms for r in ours.records if r.reason != INIT_REASON]
+        first_ms, last_ms = _edge_ms(tracked)
+        p99_ms, worst_ms = tail_ms(tracked)
         table.add_row(
             bag.name, str(scans), f"{ours_ms:.1f}", f"{kiss_ms:.1f}", f"{ours_ms / kiss_ms:.2f}",
             f"{statistics.median(ratios):.2f} ({ratios[0]:.2f}-{ratios[-1]:.2f})",
-            f"{first_ms:.1f} / {last_ms:.1f}",
+            f"{first_ms:.1f} / {last_ms:.1f}", f"{p99_ms:.0f} / {worst_ms:.0f}",
             f"{ours.duration_s / ours.stats.processing_s:.1f}", f"{peer.realtime_factor:.1f}", f"{e_ours:.3f}",
             f"{e_kiss:.3f}",
         )  # fmt: skip
-    Console(width=200).print(table)
+    Console(width=220).print(table)
     Console(width=160).print(_stage_table(stage_rows))
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
-from pierlio.benchmarks.lio_speed import _edge_ms, _stage_table, pair_ratios, parse_args
+from pierlio.benchmarks.lio_speed import _edge_ms, _stage_table, pair_ratios, parse_args, tail_ms
 from pierlio.core.errors import ConfigError
 
 
@@ -34,6 +34,17 @@ def test_edge_times_of_an_empty_run_are_nan() -> None:
     first, last = _edge_ms([])
     assert first != first and last != last
     assert _edge_ms([1.0, 3.0]) == (2.0, 2.0)
+
+
+def test_the_slowest_scans_are_reported_beside_the_mean() -> None:
+    # A loop closure's scan among fast ones: the mean (14.9 ms) hides it, the tail does not.
+    times = [5.0] * 199 + [2000.0]
+    p99, worst = tail_ms(times)
+    assert worst == 2000.0
+    assert 5.0 <= p99 < 2000.0
+    assert tail_ms([3.0]) == (3.0, 3.0)
+    first, last = tail_ms([])
+    assert first != first and last != last
 
 
 def test_the_arguments_take_an_estimator_config_and_keep_gnss_off(tmp_path: Path) -> None:
