@@ -39,6 +39,7 @@ class LoopParams(StrictModel):
     search_radius_m: float = Field(4.0, gt=0.0)
     min_time_gap_s: float = Field(20.0, ge=0.0)
     min_path_m: float = Field(8.0, ge=0.0)  # travelled since the candidate (see lio/loop_closure.py)
+    path_step_m: float = Field(1.0, gt=0.0)  # the path grows in steps of at least this (wave jitter is not travel)
     submap_keyframes: int = Field(6, ge=1)  # on each side of the candidate
     min_inlier_share: float = Field(0.7, gt=0.0, le=1.0)
     max_correction_m: float = Field(1.5, gt=0.0)

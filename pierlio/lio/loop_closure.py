@@ -6,10 +6,15 @@ along the path: a loop closes a loop. (Without the path, a boat holding station 
 recent keyframes every 5 s: each ICP answer, drawn toward the current estimate it starts from, tied the
 estimate to itself, and 53 of them in 220 s let it walk 0.09 m from a steady scan-to-map registration, which
 alone held it within 0.04 m. The local map already holds what is seen from where the boat stays.
-hdl_graph_slam's ``accum_distance_thresh`` is the same rule.) The current keyframe is
-registered (kiss-icp's ICP, from the current estimate) against a submap of the candidate and its neighbours
-placed at their optimized poses; it is accepted when most of its points land on that submap and the
-correction is plausible. The same store gives the output map with the final poses.
+hdl_graph_slam's ``accum_distance_thresh`` is the same rule.) The path is measured between positions at least
+``path_step_m`` apart: summed keyframe to keyframe, the heave of a boat holding station in 30 cm waves
+(a keyframe every second, by rotation, each ~0.16 m off the last) added up to 8 m in 48 s, and it closed a
+loop to its own keyframes every 5 s again. Nor is a loop closed again from where the last one was until the
+path has grown: back at its start and holding station there, the boat closed a loop to its first keyframes
+every 5 s, each re-solving the whole run (64 loops in 320 s, the scans that closed them taking up to 0.5 s).
+The current keyframe is registered (kiss-icp's ICP, from the current estimate) against a submap of the
+candidate and its neighbours placed at their optimized poses; it is accepted when most of its points land on
+that submap and the correction is plausible. The same store gives the output map with the final poses.
 """
 
 from __future__ import annotations
@@ -37,8 +42,7 @@ class StoredKeyframe:
     k: int
     t_ns: int
     points_B: FloatArray
-    p_L: FloatArray  # where it was first estimated (for the path; the pose itself is read back from the smoother)
-    path_m: float  # the path's length up to here, between keyframes' first estimated positions
+    path_m: float  # the path's length up to here (``LoopCloser.consider``)
 
 
 class LoopCloser:
@@ -47,15 +51,23 @@ class LoopCloser:
         self.stored: list[StoredKeyframe] = []
         self._icp = Registration(100, 1e-4, frontend.max_threads)
         self._since_search = 0
+        self._path_m = 0.0
+        self._path_vertex: FloatArray | None = None  # where the path was last extended
+        self._path_at_loop: float | None = None  # the path's length at the last verified loop
 
     def consider(self, k: int, t_ns: int, points_B: FloatArray, p_L: FloatArray) -> None:
         """Store a keyframe's cloud in its base frame (voxelized for memory; the map and loop registration need
-        no more), and the path's length to its position ``p_L``. Its pose is not stored: it is read back from
-        the smoother, as the graph keeps learning it."""
+        no more), and the path's length to its first estimated position ``p_L``: extended only once the boat
+        is ``path_step_m`` from where it was last extended, so that jitter in place is not travel. Its pose is
+        not stored: it is read back from the smoother, as the graph keeps learning it."""
         p = np.array(p_L, dtype=np.float64).reshape(3)
-        path_m = self.stored[-1].path_m + float(np.linalg.norm(p - self.stored[-1].p_L)) if self.stored else 0.0
+        if self._path_vertex is None:
+            self._path_vertex = p
+        elif (step := float(np.linalg.norm(p - self._path_vertex))) >= self.params.path_step_m:
+            self._path_m += step
+            self._path_vertex = p
         cloud = voxel_down_sample(points_B, self.kf.map_voxel_m)
-        self.stored.append(StoredKeyframe(k, t_ns, cloud, p, path_m))
+        self.stored.append(StoredKeyframe(k, t_ns, cloud, self._path_m))
 
     def search(
         self,
@@ -72,6 +84,8 @@ class LoopCloser:
         if not p.enabled or self._since_search < p.every_n_keyframes or not self.stored:
             return None
         now_ns, now_m = self.stored[-1].t_ns, self.stored[-1].path_m
+        if self._path_at_loop is not None and now_m <= self._path_at_loop:
+            return None  # no second loop from where the last one was closed until the boat has moved on
         aged = [
             s for s in self.stored if (now_ns - s.t_ns) / 1e9 >= p.min_time_gap_s and now_m - s.path_m >= p.min_path_m
         ]
@@ -102,6 +116,7 @@ class LoopCloser:
         if float(np.mean(np.isfinite(distance))) < p.min_inlier_share:
             return None
         T_i_k = so3.inverse(poses[candidate.k]) @ T
+        self._path_at_loop = now_m
         sigma_rot, sigma_pos = 0.005 * p.sigma_scale, 0.03 * p.sigma_scale
         return candidate.k, T_i_k, np.diag([sigma_rot**2] * 3 + [sigma_pos**2] * 3)
 
