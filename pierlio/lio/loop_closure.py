@@ -51,7 +51,6 @@ class LoopCloser:
         self.stored: list[StoredKeyframe] = []
         self._icp = Registration(100, 1e-4, frontend.max_threads)
         self._since_search = 0
-        self._path_m = 0.0
         self._path_vertex: FloatArray | None = None  # where the path was last extended
         self._path_at_loop: float | None = None  # the path's length at the last verified loop
 
@@ -61,13 +60,14 @@ class LoopCloser:
         is ``path_step_m`` from where it was last extended, so that jitter in place is not travel. Its pose is
         not stored: it is read back from the smoother, as the graph keeps learning it."""
         p = np.array(p_L, dtype=np.float64).reshape(3)
+        path_m = self.stored[-1].path_m if self.stored else 0.0
         if self._path_vertex is None:
             self._path_vertex = p
         elif (step := float(np.linalg.norm(p - self._path_vertex))) >= self.params.path_step_m:
-            self._path_m += step
+            path_m += step
             self._path_vertex = p
         cloud = voxel_down_sample(points_B, self.kf.map_voxel_m)
-        self.stored.append(StoredKeyframe(k, t_ns, cloud, self._path_m))
+        self.stored.append(StoredKeyframe(k, t_ns, cloud, path_m))
 
     def search(
         self,

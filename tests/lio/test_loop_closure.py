@@ -43,7 +43,7 @@ def test_a_boat_holding_station_closes_no_loop_to_itself() -> None:
 
 
 def test_a_boat_heaving_in_waves_on_station_does_not_count_its_heave_as_travel() -> None:
-    # In 30 cm waves a keyframe comes every second (by roll), each ~0.16 m off the last, mostly heave: summed
+    # In 30 cm waves a keyframe comes every second (by rotation), each ~0.16 m off the last, mostly heave: summed
     # keyframe to keyframe that is 8 m of "path" in under a minute, and a loop to itself after it.
     rng = np.random.default_rng(3)
     closer = _closer()
@@ -58,7 +58,7 @@ def test_a_boat_heaving_in_waves_on_station_does_not_count_its_heave_as_travel()
 
 
 def _out_and_back(rng: np.random.Generator, closer: LoopCloser, poses: dict[int, np.ndarray]) -> int:
-    """Keyframes out 8 m and back to 0.5 m, every 6 s; returns the next keyframe's index."""
+    """Keyframes out 8 m and back to 2 m, every 6 s; returns the next keyframe's index."""
     xs = [0.0, 2.0, 4.0, 6.0, 8.0, 6.0, 4.0, 2.0]
     for k, x in enumerate(xs):
         poses[k] = pose(x, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -92,13 +92,9 @@ def test_a_return_after_an_excursion_is_closed_and_corrects_the_estimate() -> No
     rng = np.random.default_rng(2)
     closer = _closer()
     poses: dict[int, np.ndarray] = {}
-    xs = [0.0, 2.0, 4.0, 6.0, 8.0, 6.0, 4.0, 2.0, 0.5]  # out 8 m and back, a keyframe every 6 s
-    for k, x in enumerate(xs[:-1]):
-        poses[k] = pose(x, 0.0, 0.0, 0.0, 0.0, 0.0)
-        closer.consider(k, k * 6 * SECOND, scan_at(rng, poses[k], end_wall=True), poses[k][:3, 3])
-    k = len(xs) - 1
-    truth = pose(xs[-1], 0.0, 0.0, 0.0, 0.0, 0.0)
-    estimate = pose(xs[-1] + 0.15, -0.1, 0.0, 0.0, 0.0, 1.0)  # drifted on the way
+    k = _out_and_back(rng, closer, poses)
+    truth = pose(0.5, 0.0, 0.0, 0.0, 0.0, 0.0)
+    estimate = pose(0.65, -0.1, 0.0, 0.0, 0.0, 1.0)  # drifted on the way
     poses[k] = estimate
     points = scan_at(rng, truth, end_wall=True)
     closer.consider(k, k * 6 * SECOND, points, estimate[:3, 3])
